@@ -73,11 +73,11 @@ Insole-rate landing (model.md §2–3, :mod:`pipeline.leg_kinematics`)
 For the stiffness fit, each window's ``info["insole_landing"]`` holds the landing at the
 insoles' own sample times (no force sample is interpolated): the force-platform CoM drop and
 vertical velocity of :func:`pipeline.leg_kinematics.landing_from_force` (time = s since its
-refined touchdown; channels ``grf_N``, ``com_drop_m``, ``com_vy_mps``), the window's Kinect
-knee angle resampled onto those times (``knee_angle_rad``; ``info`` ``knee_angle_td_rad`` and
-``knee_angle_lowest_rad`` at touchdown and at the lowest point), and ``r_m`` = r_td − drop with
-r_td from :func:`pipeline.leg_kinematics.touchdown_radius` (``info["r_td_m"]``; NaN when the
-Kinect r and the force-derived drop disagree). None when the force does not allow it (no quiet
+refined touchdown; channels ``grf_N``, ``com_drop_m``, ``com_drop_sd_m``, ``com_vy_mps``), the
+window's Kinect knee angle resampled onto those times (``knee_angle_rad``; ``info``
+``knee_angle_td_rad`` and ``knee_angle_lowest_rad`` at touchdown and at the lowest point), and
+``r_m`` = r_td − drop with r_td from :func:`pipeline.leg_kinematics.touchdown_radius`
+(``info["r_td_m"]``; NaN when the Kinect r and the force-derived drop disagree). None when the force does not allow it (no quiet
 standing before the jump, the record ends within 1.2 s of touchdown).
 
 ``evidence`` names the largest cue. A manual label CSV (``jump, observed_stable``) overrides the

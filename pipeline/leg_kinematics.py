@@ -16,39 +16,55 @@ times (no resampling of the force):
    insoles' gain error (a few %) and slow drift cancel, and no mass is needed. The force kept
    (``grf_N``) is ``F - offset`` on the insoles' scale; :mod:`pipeline.stiffness` converts it
    to newtons with the subject's mass, ``grf_N m g / S``.
-2. Take-off: the root of the quadratic through the last three loaded samples (force above
+2. Take-off: the root of the cubic through the last four loaded samples (force above
    ``CONTACT_FORCE_N``); touchdown: the time from which the compression makes F/compression of
    the first four contact samples a straight line in the compression (a spring whose stiffness
    changes smoothly with the compression, as model.md §2 has it; the force rises from zero at
-   touchdown). Both are sub-sample times; on the generated data they are within about 2 ms
-   (take-off) and 0.3 ms (touchdown) of the truth.
+   touchdown). Both are sub-sample times; on generated 50 Hz jumps (10 seeds x 4 Table-1
+   subjects x 20 jumps, exact truth clock) take-off is within -0.01 ± 0.36 ms and touchdown
+   within 0.01 ± 0.22 ms of the truth.
 3. Touchdown velocity from the flight time T: ``vy_td = -g T / 2`` (ballistic flight landing at
-   the take-off height, as a vertical jump does; measured on generated data: bias < 1 mm/s,
-   SD 2-4 mm/s, against 15 mm/s SD for the impulse of the push-off).
+   the take-off height, as a vertical jump does; measured: -0.1 ± 1.8 mm/s at the first contact
+   sample, against 15 mm/s SD for the impulse of the push-off).
 4. Descent: a cubic spline of F through (touchdown, 0) and the contact samples, integrated
    exactly twice from (touchdown, vy_td) (the trapezoid rule misses up to 1 cm/s per 20 ms
    sample on the curved force). The lowest point (vy = 0) lies between two samples; from the
    last descent sample it is reached by integrating ``m y'' = k(d) d - m g``, ``k(d)`` the
    straight line of F/d over the last three descent samples (d: the CoM drop), so that the
-   force peaks where the drop does, as a spring's does.
+   force peaks where the drop does, as a spring's does. A last descent sample closer than
+   ``LOWEST_GUARD_S`` to the lowest point is not extrapolated from (the one before it is): the
+   force law changes at the lowest point (model.md §3), and a sample that close may already
+   hold some of the ascent's force (it did on generated data, which blend the two laws within
+   their 1 ms grid; a real insole integrates its pressure over the sample too). Without the
+   guard the ascent velocity error before the anchor had an SD of 8.6 mm/s instead of 4.2.
 5. Ascent: a cubic spline through the samples after the lowest point (extrapolated back to it),
-   integrated from the lowest point. The model's force drops at the lowest point (concentric
-   stiffness, damping, model.md §3), so the ascent is not integrated through it; the force
-   inside that sample gap is not measured, which leaves a velocity error at the lowest point
-   (integrated velocity where the subject stands still again: SD 4-15 mm/s per jump, session
-   means -5 to +3 mm/s, measured) that grows into millimetres over the slow ascent. It is anchored at the end: once the subject stands still again
-   (``STILL_AFTER_S`` after the ascent velocity, past its peak, falls below ``SLOW_MPS``) the
-   true velocity is zero, so the mean integrated velocity there is removed from the velocity
-   at the lowest point. Measured (4 Table-1 subjects x seeds 0, 1, 20 jumps, 50 Hz):
-   concentric k2 within 9.9 % against 19 % without it; the result depends on the delay
-   (0.15 s: 10.5 %, 0.3 s: 12.2 %, 0.6 s after touchdown instead: 11 %), the residual motion
-   a few tenths of a second after settling is not negligible.
+   integrated from the lowest point, then anchored where the subject stands still again: from
+   ``STILL_AFTER_S`` after the ascent velocity, past its peak, first falls below ``SLOW_MPS``, to
+   the end of the series (the paper's subjects stood still 3-5 s after each jump). The
+   concentric stiffness is very sensitive to the ascent velocity: 1 mm/s of it shifts the
+   fitted k2 by about 6 % (measured with the true motion put in). Errors are modelled
+   (:class:`_Errors`): the force noise, white with the SD of the quiet standing's first
+   differences, makes the velocity error a random walk from touchdown on; the flight time and
+   touchdown have SDs ``FLIGHT_TIME_SD_S`` and ``TOUCHDOWN_SD_S``. The mean integrated velocity
+   in the still window, z, is an error (the true one is zero, ± ``STILL_SPEED_SD_MPS``); each
+   ascent sample's velocity error is estimated from it by its covariance with z under that
+   model, Cov(e, z) / Var(z) z, and removed (with its integral from the drop). Early samples,
+   whose error is mostly the one inherited at the lowest point, get part of z; samples near the
+   window get all of it. Measured (13 seeds x 4 subjects x 20 jumps): ascent velocity error
+   -0.3 ± 3.0 mm/s 0.2 s after the lowest point, against -0.3 ± 4.9 without the anchor and
+   ± 5-9 when z is removed whole (the random walk between the sample and the window comes with
+   it); drop error 0.05 ± 0.8 mm there. On generated data the CoM still creeps at 0.4-0.5 mm/s
+   in the window (the model's ascent is overdamped when the concentric stiffness is below the
+   eccentric one); after landings from higher jumps it creeps faster (14 mm/s 0.5 s after a
+   1.6 m/s landing), and the anchor then takes that motion for an error: a fixed window 1-2 s
+   after touchdown avoids it but, further away, gave concentric k2 errors of RMS 4.7 % against
+   4.2 % (the random walk again).
 
 Outputs are the CoM drop below its touchdown height ``com_drop_m`` (= r_td - r for a vertical
-jump: the CoM moves along the leg to 0.1 %) and the vertical CoM velocity ``com_vy_mps``
-(= r'), SI units, at the insole sample times from the first loaded sample for
-``LANDING_SERIES_S``. Measured on generated vertical jumps (4 Table-1 subjects, 20 jumps):
-drop errors during the descent 0.05 ± 0.3 mm.
+jump: the CoM moves along the leg to 0.1 %), its modelled 1-σ error ``com_drop_sd_m`` (step 5,
+before the anchor: the stiffness fit weights the ascent with it) and the vertical CoM velocity
+``com_vy_mps`` (= r'), SI units, at the insole sample times from the first loaded sample for
+``LANDING_SERIES_S``. Measured drop errors 0.00 ± 0.43 mm 50 ms after the lowest point.
 
 The absolute leg length comes from the Kinect at low frequency (:func:`touchdown_radius`),
 which also checks the integration against an independent measurement.
@@ -69,6 +85,9 @@ from pipeline.timeseries import TimeSeries
 GRAVITY_MPS2 = 9.81  # model.md "Frames and symbols"
 CONTACT_FORCE_N = 10.0
 """Offset-corrected total force above which a foot loads the insole (N): 5x the noise of two."""
+PARTIAL_NOISE_SDS = 2.0
+"""A sample below ``CONTACT_FORCE_N`` but more than this many force-noise SDs above zero is
+partly loaded: the take-off may lie after it, the touchdown before it."""
 QUIET_S = 1.0
 QUIET_BAND = 0.05
 QUIET_MARGIN_S = 0.2
@@ -79,6 +98,17 @@ SLOW_MPS = 0.05
 STILL_AFTER_S = 0.2
 """The subject stands still from this long (s) after the ascent velocity, past its peak, first
 falls below ``SLOW_MPS`` (m/s) (module docstring, step 5)."""
+STILL_SPEED_SD_MPS = 0.001
+"""SD of the true vertical CoM velocity while standing still (m/s): the anchor's own error."""
+FLIGHT_TIME_SD_S = 0.43e-3
+TOUCHDOWN_SD_S = 0.25e-3
+"""SDs (s) of the refined flight time and touchdown, measured on generated 50 Hz jumps (take-off
+0.36 ms, touchdown 0.23 ms): the touchdown velocity's and the drop's error (step 5). Constants,
+not per-jump estimates: a per-jump noise bootstrap spread them 0-0.6 ms, and inverse-variance
+weights built on such noisy variances let a few jumps dominate the fit (concentric k2 off by
+16 % on one generated subject, against 5 % with the constants)."""
+LOWEST_GUARD_S = 0.003
+"""A descent sample this close (s) before the lowest point is not extrapolated from (step 4)."""
 LANDING_SERIES_S = 1.2
 FUSION_S = (0.0, 0.6)
 """Interval after touchdown (s) over which the Kinect leg length is matched (touchdown_radius)."""
@@ -127,16 +157,23 @@ def quiet_before(
     return None
 
 
-def _takeoff_time(t: np.ndarray, force: np.ndarray, k: int) -> float:
-    """Root (s) in [t_k, t_k+1] of the quadratic through samples k-2..k (last loaded sample k)."""
-    coef = np.polyfit(t[k - 2 : k + 1] - t[k], force[k - 2 : k + 1], 2)
+def _takeoff_time(t: np.ndarray, force: np.ndarray, k: int, partial_N: float) -> float:
+    """Root (s) after t_k of the cubic through samples k-3..k (last loaded sample k).
+
+    The root is sought up to the next sample, or the one after it when the next one is partly
+    loaded (force above ``partial_N``, N). A cubic, not a quadratic: the quadratic's
+    curvature error put take-off 0.2 ms late on generated push-offs (1 mm/s in the touchdown
+    velocity, step 3); the cubic's bias is under 0.05 ms at the same noise (SD 0.36 ms).
+    """
+    end = t[k + 2] if force[k + 1] > partial_N and k + 2 < t.size else t[k + 1]
+    coef = np.polyfit(t[k - 3 : k + 1] - t[k], force[k - 3 : k + 1], 3)
     roots = np.roots(coef)
     roots = roots[np.isreal(roots)].real + t[k]
-    roots = roots[(roots >= t[k]) & (roots <= t[k + 1])]
+    roots = roots[(roots >= t[k]) & (roots <= end)]
     if roots.size:
         return float(roots.min())
     slope = (force[k] - force[k - 1]) / (t[k] - t[k - 1])
-    return float(np.clip(t[k] - force[k] / slope, t[k], t[k + 1])) if slope < 0 else float(t[k])
+    return float(np.clip(t[k] - force[k] / slope, t[k], end)) if slope < 0 else float(t[k])
 
 
 def _descent(t, force, i1, n, td, t_to, scale) -> _Spline:
@@ -146,8 +183,11 @@ def _descent(t, force, i1, n, td, t_to, scale) -> _Spline:
     return _Spline(ts, np.concatenate([[0.0], force[i1 : i1 + n]]), scale, td, vy_td, 0.0)
 
 
-def _touchdown_time(t, force, i1, t_to, scale, n_spline) -> float:
-    """Touchdown (s) in [t_i1-1, t_i1): F/drop of the first samples straight in the drop."""
+def _touchdown_time(t, force, i1, t_to, scale, n_spline, partial_N: float) -> float:
+    """Touchdown (s) in [t_i1-1, t_i1): F/drop of the first samples straight in the drop.
+
+    From t_i1-2 on when sample i1-1 is partly loaded (force above ``partial_N``, N).
+    """
     n = TOUCHDOWN_SAMPLES
 
     def misfit(td: float) -> float:
@@ -157,8 +197,9 @@ def _touchdown_time(t, force, i1, t_to, scale, n_spline) -> float:
         coef, *_ = np.linalg.lstsq(design, k, rcond=None)
         return float(np.sum((k - design @ coef) ** 2) / np.mean(k) ** 2)
 
-    lo, hi = float(t[i1 - 1]), float(t[i1]) - 1e-5
-    grid = np.linspace(lo, hi, 41)
+    partial = force[i1 - 1] > partial_N and i1 >= 2
+    lo, hi = float(t[i1 - 2] if partial else t[i1 - 1]), float(t[i1]) - 1e-5
+    grid = np.linspace(lo, hi, 81 if partial else 41)
     best = int(np.argmin([misfit(g) for g in grid]))
     a, b = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
     return float(minimize_scalar(misfit, bounds=(a, b), method="bounded").x)
@@ -189,11 +230,13 @@ def landing_from_force(
     TimeSeries or None
         Time = seconds since the refined touchdown at the insole samples from the first loaded
         one for ``LANDING_SERIES_S``; channels ``grf_N`` (offset removed, insole scale),
-        ``com_drop_m``, ``com_vy_mps``. ``info``: ``touchdown_s``, ``takeoff_s`` (refined, on
-        the input clock), ``touchdown_vy_mps``, ``lowest_s`` (since touchdown),
-        ``com_drop_lowest_m``, ``standing_force_N`` (S), ``force_offset_N``, ``quiet_s``
-        (start, stop on the input clock). None when the jump lacks a quiet standing before it,
-        three loaded samples on either side of the flight, or finite samples after touchdown.
+        ``com_drop_m``, ``com_drop_sd_m``, ``com_vy_mps``. ``info``: ``touchdown_s``,
+        ``takeoff_s`` (refined, on the input clock), ``touchdown_vy_mps``, ``lowest_s`` (since
+        touchdown), ``com_drop_lowest_m``, ``standing_force_N`` (S), ``force_offset_N``,
+        ``quiet_s`` (start, stop on the input clock), ``force_noise_N`` (quiet standing),
+        ``still_velocity_mps`` (z of step 5; NaN when the subject is not still in the series).
+        None when the jump lacks a quiet standing before it, four loaded samples before the
+        flight, three after it, or finite samples after touchdown.
     """
     measured = np.isfinite(np.asarray(total_N, dtype=float))
     t = np.asarray(time_s, dtype=float)[measured]
@@ -217,6 +260,8 @@ def landing_from_force(
         return None
     force = f - offset
     scale = float(np.mean(force[quiet[0] : quiet[1]]))
+    noise_N = float(np.std(np.diff(force[quiet[0] : quiet[1]])) / math.sqrt(2.0))
+    partial_N = PARTIAL_NOISE_SDS * noise_N
     mid = (i_to + i_td) // 2
     loaded = force > CONTACT_FORCE_N
     before = np.flatnonzero(loaded[:mid])
@@ -225,11 +270,11 @@ def landing_from_force(
         return None
     k_to, i1 = int(before[-1]), int(after[0])
     idx = np.arange(i1, i1 + n_after)
-    if not np.isfinite(force[k_to - 2 : k_to + 1]).all() or not np.isfinite(force[idx]).all():
+    if not np.isfinite(force[k_to - 3 : k_to + 1]).all() or not np.isfinite(force[idx]).all():
         return None
-    t_to = _takeoff_time(t, force, k_to)
+    t_to = _takeoff_time(t, force, k_to, partial_N)
     n_spline = TOUCHDOWN_SAMPLES + 2
-    td = _touchdown_time(t, force, i1, t_to, scale, n_spline)
+    td = _touchdown_time(t, force, i1, t_to, scale, n_spline, partial_N)
 
     # descent: spline through the samples before the lowest point (found iteratively)
     n_ecc = int(np.argmax(force[idx[: int(rate / 2)]])) + 2
@@ -243,16 +288,32 @@ def landing_from_force(
             break
         n_ecc = n_new
     t_low, y_low = _lowest(seg, t[idx[n_ecc - 1]], force[idx[n_ecc - 3 : n_ecc]], t[idx[:n_ecc]])
+    if t_low - t[idx[n_ecc - 1]] < LOWEST_GUARD_S and n_ecc > 4:
+        # the last descent sample may already hold some of the ascent's force: extrapolate
+        # to the lowest point from the sample before it
+        n_fit = n_ecc - 1
+        seg = _descent(t, force, i1, n_fit, td, t_to, scale)
+        t_low, y_low = _lowest(
+            seg, t[idx[n_fit - 1]], force[idx[n_fit - 3 : n_fit]], t[idx[:n_fit]]
+        )
+        n_ecc = max(int(np.sum(t[idx] < t_low)), 3)
     ecc_t = t[idx[:n_ecc]]
     con_t = t[idx[n_ecc:]]
     asc = _Spline(con_t, force[idx[n_ecc:]], scale, t_low, 0.0, y_low)
-    asc.vy0 = -_still_velocity(con_t, asc.vy(con_t))
-    vy = np.concatenate([seg.vy(ecc_t), asc.vy(con_t)])
-    y = np.concatenate([seg.y(ecc_t), asc.y(con_t)])
+    errors = _Errors(noise_N, scale, rate, td - t_to, t_low - td)
+    vy_con, y_con = asc.vy(con_t), asc.y(con_t)
+    still = _still(con_t, vy_con)
+    z = math.nan
+    if still.any():
+        z = float(np.mean(vy_con[still]))
+        vy_con, y_con = errors.anchored(con_t - t_low, vy_con, y_con, con_t[still] - t_low, z)
+    vy = np.concatenate([seg.vy(ecc_t), vy_con])
+    y = np.concatenate([seg.y(ecc_t), y_con])
+    drop_sd = errors.drop_sd(t[idx] - td)
     return TimeSeries(
         t[idx] - td,
-        {"grf_N": force[idx], "com_drop_m": -y, "com_vy_mps": vy},
-        {"grf_N": "N", "com_drop_m": "m", "com_vy_mps": "m/s"},
+        {"grf_N": force[idx], "com_drop_m": -y, "com_vy_mps": vy, "com_drop_sd_m": drop_sd},
+        {"grf_N": "N", "com_drop_m": "m", "com_vy_mps": "m/s", "com_drop_sd_m": "m"},
         info={
             "touchdown_s": td,
             "takeoff_s": t_to,
@@ -262,20 +323,72 @@ def landing_from_force(
             "standing_force_N": scale,
             "force_offset_N": offset,
             "quiet_s": (float(t[quiet[0]]), float(t[quiet[1] - 1])),
+            "force_noise_N": errors.force_noise_N,
+            "still_velocity_mps": z,
         },
     )
 
 
-def _still_velocity(t: np.ndarray, vy: np.ndarray) -> float:
-    """Mean integrated ascent velocity vy (m/s) where the subject stands still again (step 5).
-
-    Still: from ``STILL_AFTER_S`` after the first sample (times ``t``, s) past the peak of vy at
-    which vy < ``SLOW_MPS``; 0 when no sample is still.
-    """
+def _still(t: np.ndarray, vy: np.ndarray) -> np.ndarray:
+    """Mask of the ascent samples (times ``t``, s; velocity ``vy``, m/s) where the subject stands
+    still: from ``STILL_AFTER_S`` after the first sample past the peak of vy with vy <
+    ``SLOW_MPS`` to the end of the series (module docstring, step 5); all False without one."""
     peak = int(np.argmax(vy))
     slow = np.flatnonzero((np.arange(vy.size) > peak) & (vy < SLOW_MPS))
-    still = t >= t[slow[0]] + STILL_AFTER_S if slow.size else np.zeros(t.size, dtype=bool)
-    return float(np.mean(vy[still])) if still.any() else 0.0
+    if slow.size == 0:
+        return np.zeros(t.size, dtype=bool)
+    return t >= t[slow[0]] + STILL_AFTER_S
+
+
+class _Errors:
+    """Error model of the force-integrated CoM motion of one landing (module docstring, step 5).
+
+    The insole force noise (SD ``noise_N``, white: from the first differences of the quiet
+    standing) integrates into a random walk of the velocity error with rate
+    ``q = (g noise / S)^2 dt`` (m²/s³). The touchdown velocity -g T/2 has the error
+    g/2 ``FLIGHT_TIME_SD_S``, and ``TOUCHDOWN_SD_S`` of touchdown time puts |vy_td| times it into
+    the drop. ``flight_s`` (s), ``lowest_s`` (s after touchdown).
+    """
+
+    def __init__(self, noise_N: float, scale: float, rate_hz: float, flight_s, lowest_s):
+        self.force_noise_N = float(noise_N)
+        self.q = (GRAVITY_MPS2 * self.force_noise_N / scale) ** 2 / rate_hz
+        self.vy_td = GRAVITY_MPS2 * flight_s / 2
+        self.sd_vy_td = GRAVITY_MPS2 * FLIGHT_TIME_SD_S / 2
+        self.lowest_s = lowest_s
+        self.var_vy_low = self.sd_vy_td**2 + self.q * lowest_s
+
+    def _var_descent(self, tau):
+        """Drop error variance (m²) ``tau`` s after touchdown, from the touchdown state on."""
+        return (self.vy_td * TOUCHDOWN_SD_S) ** 2 + self.sd_vy_td**2 * tau**2 + self.q * tau**3 / 3
+
+    def drop_sd(self, tau_s: np.ndarray) -> np.ndarray:
+        """1-σ error (m) of the drop at ``tau_s`` s after touchdown, before the still anchor."""
+        tau = np.asarray(tau_s, dtype=float)
+        after = np.clip(tau - self.lowest_s, 0.0, None)
+        var = np.where(
+            tau < self.lowest_s,
+            self._var_descent(np.clip(tau, 0.0, None)),
+            self._var_descent(self.lowest_s) + self.var_vy_low * after**2 + self.q * after**3 / 3,
+        )
+        return np.sqrt(var)
+
+    def anchored(self, tau, vy, y, still_tau, z: float):
+        """Ascent (vy, y) at ``tau`` s after the lowest point with the still-standing anchor.
+
+        ``z`` (m/s) is the mean integrated velocity at the still samples ``still_tau`` (s after
+        the lowest point), whose true velocity is 0 (SD ``STILL_SPEED_SD_MPS``); each sample's
+        velocity error is estimated as Cov(e(tau), z) / Var(z) z (the random-walk model above),
+        subtracted, and its integral from the lowest point subtracted from y.
+        """
+        s = np.asarray(still_tau, dtype=float)
+        var_z = self.var_vy_low + self.q * np.mean(np.minimum.outer(s, s)) + STILL_SPEED_SD_MPS**2
+        cov = self.var_vy_low + self.q * np.mean(np.minimum.outer(tau, s), axis=1)
+        correction = cov / var_z * z
+        knots = np.concatenate([[0.0], tau])
+        shift = np.concatenate([[self.var_vy_low / var_z * z], correction])
+        drift = np.concatenate([[0.0], np.cumsum(0.5 * (shift[1:] + shift[:-1]) * np.diff(knots))])
+        return vy - correction, y - drift[1:]
 
 
 def _lowest(seg: _Spline, t_last: float, last_force, ecc_t) -> tuple[float, float]:

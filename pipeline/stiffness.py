@@ -21,8 +21,8 @@ All at the insoles' own sample times (50-100 Hz), so that no force sample is int
   ``alpha = 2 arcsin((r - c) / (2 l))`` with r = r_td − drop (r_td: Kinect r fused with the
   drop; c from the quiet standing before each jump) on the default protocol (4 subjects x 2
   seeds): eccentric k2 within 3.0 % (measured angle) against 5.1 % (mapping), k1 within 1.2 %
-  against 0.9 %, concentric k2 within 19 % against 18 % (before the ascent anchor of
-  :mod:`pipeline.leg_kinematics` step 5). The measured angle is used, as the
+  against 0.9 %, concentric k2 within 19 % against 18 % (an earlier version of the ascent
+  kinematics). The measured angle is used, as the
   issue asks; the 6 Hz / 30 Hz smoothing that makes it differ from alpha(r) by up to 9° at
   touchdown falls mostly on the first 20 ms, which are not used.
 
@@ -47,21 +47,34 @@ changes law there, model.md §3; a sample that close may be on either side), and
 ``settle_speed_mps`` (0.05 m/s, the paper's settling threshold). Later samples sit near the
 equilibrium, where the double integration's drift (about 1 mm per 0.3 s) matters most.
 
-Identifiability and measured recovery
--------------------------------------
+Identifiability, weighting and measured recovery
+------------------------------------------------
 Landings span knee angles of about 125-168°, i.e. cos²(alpha/2) in 0.01-0.2: k1 (the value at
 cos² = 0) is a short extrapolation, k2 (at cos² = 1) a long one, and 1/k changes by only about
 8 % over the range, so a 1 % error in the compression that varies with it moves k2 by 10 %.
+The ascent is the weak part: its compression is integrated across the lowest point and then
+over the slow ascent, and 1 mm/s of velocity error there moves the concentric k2 by about 6 %
+(measured with the true motion put in). So the concentric fit is weighted least squares, each
+sample by the inverse variance of its 1/k, ``(k Δ / sd_Δ)²``, with sd_Δ the compression's
+propagated error (``com_drop_sd_m``, :mod:`pipeline.leg_kinematics` step 5): the late ascent,
+where the integrated drift is largest and the force smallest, counts least. The descent is
+fitted unweighted: its compression error (under 0.5 mm, a few % of the compressions used) is not
+its main error — the Kinect knee angle's smoothing is, which sd_Δ does not describe, and
+weighting by sd_Δ alone moved the eccentric k2 by up to 10 % (against 6 % unweighted).
+
 On generated sessions (``jumplab simulate``, default vertical protocol: 20 jumps, insoles
-50 Hz; four Table-1 subjects, seeds 0 and 1) against the truth: eccentric k1 within 1.2 %,
-k2 within 3 %, R² 0.83-0.95; concentric k1 within 2.6 %, k2 within 9.9 % (worst: subject 2,
-seed 0), R² 0-0.33. The ascent is the weak part: its compression is integrated across the
-lowest point, where the model's force drops inside a 20 ms sample gap; the velocity error this
-leaves is removed by anchoring the ascent where the subject stands still again
-(:mod:`pipeline.leg_kinematics`, step 5; without it concentric k2 was off by up to 19 %, and the
-result still depends on that anchor's delay by a few %). Noise-free model
-landings sampled at 50-100 Hz are recovered to 0.1 % (``tests/test_stiffness.py``);
-``tests/test_stiffness_recovery.py`` checks a reduced generated session.
+50 Hz; the four Table-1 subjects x 13 seeds; seeds 6-12 untouched until the method was fixed)
+against the truth: eccentric k1 within 1.6 % (a systematic +1 %), k2 within 5.9 %, R² 0.8-0.95;
+concentric k1 within 2.9 %, k2 within 10 % for 51 of the 52 subjects (worst 10.9 %, RMS 4.2 %),
+R² 0-0.7 (the per-sample scatter of 1/k exceeds its small change with the knee angle).
+Unweighted, the same sessions gave concentric k2 errors up to 14.4 % (RMS 5.1 %, 3 above 10 %).
+That RMS is the information the data hold: 20 jumps of 50 Hz insoles with 2 N of noise leave
+the mean ascent velocity uncertain by about 0.7 mm/s. The bootstrap intervals describe the
+scatter over jumps only: they held the truth for 90 % of the generated subjects for both
+concentric parameters, 83 % for the eccentric k2 and 21 % for the eccentric k1, whose +1 % bias
+they do not cover. Noise-free model landings sampled at 50-100 Hz are recovered to 0.1 %
+(``tests/test_stiffness.py``); ``tests/test_stiffness_recovery.py`` checks a reduced generated
+session.
 
 Subject model parameters (:func:`subject_model_params`)
 -------------------------------------------------------
@@ -117,6 +130,7 @@ _MEASURED_COLUMNS = [
     "t_s",
     "phase",
     "compression_m",
+    "compression_sd_m",
     "r_dot_mps",
     "knee_angle_rad",
     "knee_angle_td_rad",
@@ -190,6 +204,7 @@ def leg_stiffness_series(
             "t_s": t[keep],
             "phase": np.where(t[keep] < t_low, PHASES[0], PHASES[1]),
             "compression_m": drop[keep],
+            "compression_sd_m": landing["com_drop_sd_m"][keep],
             "r_dot_mps": vy[keep],
             "knee_angle_rad": landing["knee_angle_rad"][keep],
             "knee_angle_td_rad": float(info["knee_angle_td_rad"]),
@@ -230,13 +245,25 @@ def stiffness_curve(alpha_rad, k1_N_per_m: float, k2_Nm_per_rad: float, segment_
     return 1.0 / (x[:, 0] * 2 / k1_N_per_m + x[:, 1] * segment_length_m**2 / k2_Nm_per_rad)
 
 
-def _ols(alpha: np.ndarray, inv_k: np.ndarray) -> tuple[float, float, float]:
-    """(a, b, R²) of inv_k ≈ a sin² + b cos² (no intercept); R² about the mean of inv_k."""
+def _wls(alpha: np.ndarray, k: np.ndarray, compression_m=None, compression_sd_m=None):
+    """(a, b, R²) of 1/k ≈ a sin² + b cos² (no intercept), least squares (module docstring).
+
+    With the compression Δ (m) and its propagated error sd_Δ (m) given, weighted by the inverse
+    variances of the measured 1/k = Δ / (k Δ), ``(k Δ / sd_Δ)²``; unweighted without. R² is
+    about the (weighted) mean of 1/k.
+    """
     x = regressors(alpha)
-    (a, b), *_ = np.linalg.lstsq(x, inv_k, rcond=None)
+    inv_k = 1.0 / k
+    if compression_sd_m is None:
+        w = np.ones_like(inv_k)
+    else:
+        w = (k * compression_m / compression_sd_m) ** 2
+    sw = np.sqrt(w / np.mean(w))
+    (a, b), *_ = np.linalg.lstsq(x * sw[:, None], inv_k * sw, rcond=None)
     resid = inv_k - x @ np.array([a, b])
-    total = np.sum((inv_k - inv_k.mean()) ** 2)
-    r2 = 1.0 - np.sum(resid**2) / total if total > 0 else float("nan")
+    mean = np.sum(w * inv_k) / np.sum(w)
+    total = np.sum(w * (inv_k - mean) ** 2)
+    r2 = 1.0 - np.sum(w * resid**2) / total if total > 0 else float("nan")
     return float(a), float(b), float(r2)
 
 
@@ -270,7 +297,7 @@ def _fit_once(
     if ecc_rows.sum() < 2:
         return out
     ecc = series[ecc_rows]
-    a, b, r2 = _ols(ecc["knee_angle_rad"].to_numpy(), 1.0 / ecc["stiffness_N_per_m"].to_numpy())
+    a, b, r2 = _wls(ecc["knee_angle_rad"].to_numpy(), ecc["stiffness_N_per_m"].to_numpy())
     out[PHASES[0]] = (*_to_k(a, b, l), r2, len(ecc), nan)
     if not (a > 0 and b > 0):  # no physical eccentric stiffness: no ascent damping either
         return out
@@ -278,8 +305,13 @@ def _fit_once(
     k_con = k_model[con_rows]
     ok = np.isfinite(k_con) & (k_con > 0)
     if ok.sum() >= 2:
-        alpha = series["knee_angle_rad"].to_numpy()[con_rows][ok]
-        a2, b2, r2 = _ols(alpha, 1.0 / k_con[ok])
+        con = series[con_rows][ok]
+        a2, b2, r2 = _wls(
+            con["knee_angle_rad"].to_numpy(),
+            k_con[ok],
+            con["compression_m"].to_numpy(),
+            con["compression_sd_m"].to_numpy(),
+        )
         d = damping.to_numpy()
         mean_d = float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else nan
         out[PHASES[1]] = (*_to_k(a2, b2, l), r2, int(ok.sum()), mean_d)

@@ -29,6 +29,8 @@ from pipeline.stiffness import (
 from pipeline.timeseries import TimeSeries
 
 PARAMS = ModelParams.for_table1_subject(1)
+DROP_SD_M = 2e-4
+"""The drop's error SD (m) in the noisy windows and the ``com_drop_sd_m`` they all carry."""
 TRUTH = {
     "eccentric": (PARAMS.k1_ecc_N_per_m, PARAMS.k2_ecc_Nm_per_rad),
     "concentric": (PARAMS.k1_con_N_per_m, PARAMS.k2_con_Nm_per_rad),
@@ -53,6 +55,7 @@ def insole_window(params: ModelParams, traj, rate_hz: float, phase_s: float, jum
         {
             "grf_N": gain * np.interp(t, traj.t_s, traj.grf_N),
             "com_drop_m": r0 - r,
+            "com_drop_sd_m": np.full(t.size, DROP_SD_M),
             "com_vy_mps": np.interp(t, traj.t_s, traj.r_dot_mps),
             "r_m": r,
             "knee_angle_rad": knee_angle(r, c, l),
@@ -76,7 +79,7 @@ def vertical_windows(
     """Simulated vertical landings (speeds 1.4-2.2 m/s, touchdown heights up to 3 cm below the
     default) as insole-rate landing windows at ``rate_hz`` with random sample phases.
 
-    Noise: 2 N on the force, 0.2 mm on the drop (the force-platform drop's scatter, measured in
+    Noise: 2 N on the force, ``DROP_SD_M`` on the drop (the force-platform drop's scatter, measured in
     :mod:`pipeline.leg_kinematics`) and 3 mm/s on r'.
     """
     rng = np.random.default_rng(seed)
@@ -92,7 +95,7 @@ def vertical_windows(
             land = land.with_channels(
                 {
                     "grf_N": land["grf_N"] + rng.normal(0, 2.0, n),
-                    "com_drop_m": land["com_drop_m"] + rng.normal(0, 2e-4),
+                    "com_drop_m": land["com_drop_m"] + rng.normal(0, DROP_SD_M),
                     "com_vy_mps": land["com_vy_mps"] + rng.normal(0, 0.003),
                 }
             )
