@@ -531,6 +531,25 @@ def subject_model_params(
 
 
 # -- figure ----------------------------------------------------------------------------------
+FIGURE_STEP_S = 0.002
+"""Common time grid (s) onto which Fig. 3a puts every jump before the mean and SD."""
+
+
+def _on_grid(data: pd.DataFrame, column: str, grid_t: np.ndarray) -> np.ndarray:
+    """(n_jumps, grid) array of ``column`` linearly interpolated per jump and phase onto
+    ``grid_t`` (s after touchdown); NaN outside a phase's samples, so the fall of the force at
+    the lowest point is not bridged."""
+    rows = []
+    for _, jump in data.groupby("key"):
+        row = np.full(grid_t.size, np.nan)
+        for _, part in jump.groupby("phase"):
+            t = part["t_s"].to_numpy(float)
+            inside = (grid_t >= t.min()) & (grid_t <= t.max())
+            row[inside] = np.interp(grid_t[inside], t, part[column].to_numpy(float))
+        rows.append(row)
+    return np.array(rows)
+
+
 def stiffness_figure(
     series: pd.DataFrame,
     fit: pd.DataFrame,
@@ -570,15 +589,18 @@ def stiffness_figure(
         mass_kg=mass_kg,
         damping_ratio=damping_ratio,
     )
-    data = series.assign(k_model=k_model, t_key=np.round(series["t_s"].to_numpy(float), 6))
+    data = series.assign(k_model=k_model)
     ax = top
+    grid_t = np.arange(data["t_s"].min(), data["t_s"].max() + FIGURE_STEP_S / 2, FIGURE_STEP_S)
     for column, name, style in (
         ("stiffness_N_per_m", "F / compression", "-"),
         ("k_model", "damping-corrected (concentric)", "--"),
     ):
-        table = data.pivot_table(index="t_key", columns="key", values=column, aggfunc="first")
-        mean, sd, _ = mean_sd(table.to_numpy().T / 1000.0)
-        band(ax, table.index.to_numpy(), mean, sd, label=name, color="tab:blue", linestyle=style)
+        curves = _on_grid(data, column, grid_t) / 1000.0
+        mean, sd, count = mean_sd(curves)
+        few = count < max(2, curves.shape[0] // 2)  # the ends, where few jumps have samples
+        mean[few] = np.nan
+        band(ax, grid_t, mean, sd, label=name, color="tab:blue", linestyle=style)
     lowest = data[data["phase"] == PHASES[1]].groupby("key")["t_s"].min()
     if len(lowest):
         ax.axvline(float(lowest.mean()), color="grey", linestyle=":", label="mean lowest CoM")
