@@ -296,6 +296,12 @@ def test_stiffness_figure_has_labelled_axes(tmp_path):
     labels = sorted(ax.get_xlabel() for ax in fig.axes)
     assert labels == ["knee angle (deg)", "knee angle (deg)", "time after touchdown (s)"]
     assert all("(kN/m)" in ax.get_ylabel() for ax in fig.axes)
+    # (a) is a mean over jumps sampled at different phases: its SD band must be drawn
+    top = next(ax for ax in fig.axes if ax.get_xlabel() == "time after touchdown (s)")
+    band_paths = [p for c in top.collections for p in c.get_paths() if len(p.vertices) > 10]
+    assert len(band_paths) >= 2  # one band per curve (eccentric and concentric parts)
+    mean_line = top.get_lines()[0].get_ydata()
+    assert np.isfinite(mean_line).sum() > 50  # a mean on the common grid, not one jump's samples
     path = save(fig, tmp_path / "stiffness.png")
     assert path.stat().st_size > 10_000
 
