@@ -65,7 +65,8 @@ weighting by sd_Δ alone moved the eccentric k2 by up to 10 % (against 6 % unwei
 On generated sessions (``jumplab simulate``, default vertical protocol: 20 jumps, insoles
 50 Hz; the four Table-1 subjects x 13 seeds; seeds 6-12 untouched until the method was fixed)
 against the truth: eccentric k1 within 1.6 % (a systematic +1 %), k2 within 5.9 %, R² 0.8-0.95;
-concentric k1 within 2.9 %, k2 within 10 % for 51 of the 52 subjects (worst 10.9 %, RMS 4.2 %),
+concentric k1 within 2.9 %, k2 within 10 % for 51 of the 52 subjects (worst 10.9 %, on a
+development seed; the 28 held-out subjects within 9.6 %; RMS 4.2 %),
 R² 0-0.7 (the per-sample scatter of 1/k exceeds its small change with the knee angle).
 Unweighted, the same sessions gave concentric k2 errors up to 14.4 % (RMS 5.1 %, 3 above 10 %).
 That RMS is the information the data hold: 20 jumps of 50 Hz insoles with 2 N of noise leave
