@@ -22,8 +22,7 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# Until the pipeline stages exist: inspect the real Moticon exports in tests/data and every
-# data file under sample_data/ (manifests excluded).
+# The whole pipeline on the sample study; prints where the reports are.
 demo: install
 	$(BIN)/jumplab study $(STUDY) --out $(OUT) --jobs $(JOBS)
 	@echo "demo: processed $(STUDY); every stage's tables and figures are under $(OUT)/, the PDFs are" \

@@ -1,6 +1,6 @@
 """Export a processed session to MCAP for replay in Foxglove.
 
-Channels (JSON messages, ``jsonschema`` schemas from ``schemas/foxglove/``; log time = the
+Channels (JSON messages, ``jsonschema`` schemas from ``pipeline/schemas/foxglove/``; log time = the
 sample's Kinect-clock time in ns):
 
 =================  =======================  =================================================
@@ -44,13 +44,14 @@ from typing import Any
 
 import numpy as np
 
+import pipeline
 from pipeline import __version__
 from pipeline.errors import JumplabError
 from pipeline.io.atomic import atomic_open
 from pipeline.qc import GRF_ARROW_M_PER_N, SIDES, bones_or_default, grf_and_cop, lab_forces
 from pipeline.timeseries import Event, TimeSeries
 
-SCHEMA_DIR = Path(__file__).resolve().parents[1] / "schemas" / "foxglove"
+SCHEMA_DIR = pipeline.SCHEMA_DIR / "foxglove"
 FRAME_ID = "lab"
 TOPICS = {
     "/skeleton": "foxglove.SceneUpdate",

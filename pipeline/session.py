@@ -1,7 +1,7 @@
 """Manifests: subjects, sessions and studies (interfaces.md "Manifests").
 
 ``subject.json``, ``session.json`` and ``study.toml`` are checked against the JSON Schemas in
-``schemas/`` and then for what a schema cannot say: that named files exist, that ids agree,
+``pipeline/schemas/`` and then for what a schema cannot say: that named files exist, that ids agree,
 and that body measures are plausible in the units the field names promise (a ``height_m`` of
 178 is centimetres, not metres). Paths are relative to the file that names them.
 
@@ -20,10 +20,11 @@ from typing import Any
 
 import numpy as np
 
+import pipeline
 from pipeline.errors import JumplabError
 from pipeline.timeseries import TimeSeries
 
-SCHEMA_DIR = Path(__file__).resolve().parents[1] / "schemas"
+SCHEMA_DIR = pipeline.SCHEMA_DIR
 STREAMS = ("kinect", "insoles", "treadmill")
 
 # plausible ranges (SI) and, for a value outside, the unit it was probably written in

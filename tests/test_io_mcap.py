@@ -101,7 +101,9 @@ def test_writer_that_never_finished(tmp_path):
     from mcap.writer import Writer
 
     path = tmp_path / "open.mcap"
-    schema_bytes = (Path(__file__).parents[1] / "schemas/mcap/treadmill_belt.json").read_bytes()
+    schema_bytes = (
+        Path(__file__).parents[1] / "pipeline/schemas/mcap/treadmill_belt.json"
+    ).read_bytes()
     with open(path, "wb") as fh:
         writer = Writer(fh, chunk_size=512)
         writer.start()

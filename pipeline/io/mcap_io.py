@@ -1,6 +1,6 @@
 """One MCAP recording holding all streams: reader and writer (formats.md "MCAP recordings").
 
-Channel layout (JSON message encoding, JSON Schemas in ``schemas/mcap/``):
+Channel layout (JSON message encoding, JSON Schemas in ``pipeline/schemas/mcap/``):
 
 ==================  =============================  =============================================
 topic               schema                         one message per
@@ -36,13 +36,14 @@ from typing import Any
 import numpy as np
 import orjson
 
+import pipeline
 from pipeline.errors import JumplabError
 from pipeline.io.atomic import atomic_open
 from pipeline.io.detect import MCAP_MAGIC, open_input
 from pipeline.io.moticon import side_units
 from pipeline.timeseries import Event, TimeSeries
 
-SCHEMA_DIR = Path(__file__).resolve().parents[2] / "schemas" / "mcap"
+SCHEMA_DIR = pipeline.SCHEMA_DIR / "mcap"
 TOPICS = {
     "/kinect/body": "kinect_body_frame.json",
     "/insole/left": "insole_sample.json",
@@ -60,7 +61,7 @@ _KINECT_TOP_KEYS = ("joint_names", "sdk_version", "source_file", "camera_calibra
 
 
 def load_schema(name: str) -> dict:
-    """A message JSON Schema from ``schemas/mcap/``."""
+    """A message JSON Schema from ``pipeline/schemas/mcap/``."""
     return orjson.loads((SCHEMA_DIR / name).read_bytes())
 
 

@@ -1,6 +1,6 @@
 """Output tables: their column schemas, validation and writing.
 
-Each output table has a small JSON document ``schemas/tables/<table>.json``::
+Each output table has a small JSON document ``pipeline/schemas/tables/<table>.json``::
 
     {"table": "landings", "file": "landings.csv", "description": "...",
      "columns": [{"name": "x0_m", "unit": "m", "type": "number",
@@ -31,9 +31,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+import pipeline
 from pipeline.io.atomic import write_csv
 
-SCHEMA_DIR = Path(__file__).resolve().parents[2] / "schemas" / "tables"
+SCHEMA_DIR = pipeline.SCHEMA_DIR / "tables"
 TYPES = ("integer", "number", "string", "boolean")
 
 
