@@ -205,22 +205,36 @@ def test_subject_choice_longest_nearest_and_stitching(tmp_path):
         elif i > 30:
             bodies.append(body(5, [0, -100, z]))
         # a bystander 2 m to the side, present in frames 10-49 (40 frames, more than
-        # either of the subject's ids)
+        # either of the subject's ids, fewer than the two together)
         if 10 <= i < 50:
             bodies.append(body(2, [2000, -100, 3000]))
         frames.append(frame(i, bodies))
     path = write_kinect_json(tmp_path / "multi.json", frames)
+    expected_ids = [1] * 30 + [-1] + [5] * 29
     longest = read_kinect_json(path)
-    assert longest.info["chosen_body_id"] == 2  # the longest single id is the bystander
+    assert longest["body_id"].tolist() == expected_ids  # the stitched track, not the bystander
+    assert longest.info["followed_body_ids"] == [1, 5]
     nearest = read_kinect_json(path, subject="nearest", expected_position_m=[0.0, -0.1, 2.4])
     assert nearest.info["chosen_body_id"] == 1
-    expected_ids = [1] * 30 + [-1] + [5] * 29
     assert nearest["body_id"].tolist() == expected_ids
     np.testing.assert_allclose(nearest["PELVIS"][45], [0, -0.1, (2500 - 225) / 1000])
     assert nearest.info["body_ids"] == [1, 2, 5]
     assert any("ignored" in w and "2" in w for w in nearest.info["warnings"])
     with pytest.raises(JumplabError, match="expected_position_m"):
         read_kinect_json(path, subject="nearest")
+
+
+def test_longest_prefers_the_single_id_seen_longest_when_nothing_is_stitched(tmp_path):
+    frames = []
+    for i in range(40):
+        bodies = [body(7, [2000, -100, 3000])] if i < 25 else []  # 25 frames
+        if i >= 20:
+            bodies.append(body(4, [0, -100, 2500]))  # 20 frames, overlapping: not stitched
+        frames.append(frame(i, bodies))
+    ts = read_kinect_json(write_kinect_json(tmp_path / "k.json", frames))
+    assert ts.info["chosen_body_id"] == 7
+    assert ts.info["followed_body_ids"] == [7]
+    assert any("ignored" in w and "4" in w for w in ts.info["warnings"])
 
 
 def test_far_new_id_is_not_stitched(tmp_path):

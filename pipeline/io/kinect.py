@@ -521,6 +521,43 @@ def _choose_chain(
                 return pos[pelvis] / 1000.0
         raise AssertionError("body not in frame")
 
+    def limit(gap_s: float) -> float:
+        return STITCH_BASE_M + STITCH_SPEED_MPS * max(gap_s, 0.0)
+
+    def grow(seed: int) -> list[int]:
+        """The ids followed from ``seed``: new ids that start where the chain ended, and
+        ids that ended where it starts (tracker re-identification)."""
+        chain = [seed]
+        while True:  # forward: a new id starting after the chain's end, where the body was
+            last = tracks[chain[-1]][-1]
+            p_last = pelvis_at(chain[-1], last)
+            best = None
+            for bid, idx in tracks.items():
+                if bid in chain or idx[0] <= last:
+                    continue
+                d = np.linalg.norm(pelvis_at(bid, idx[0]) - p_last)
+                if d <= limit(time_s[idx[0]] - time_s[last]) and (best is None or idx[0] < best[0]):
+                    best = (idx[0], bid)
+            if best is None:
+                break
+            chain.append(best[1])
+        while True:  # backward: an id that ended before the chain's start, where it begins
+            first = tracks[chain[0]][0]
+            p_first = pelvis_at(chain[0], first)
+            best = None
+            for bid, idx in tracks.items():
+                if bid in chain or idx[-1] >= first:
+                    continue
+                d = np.linalg.norm(pelvis_at(bid, idx[-1]) - p_first)
+                if d <= limit(time_s[first] - time_s[idx[-1]]) and (
+                    best is None or idx[-1] > best[0]
+                ):
+                    best = (idx[-1], bid)
+            if best is None:
+                break
+            chain.insert(0, best[1])
+        return chain
+
     if subject == "nearest":
 
         def dist(bid: int) -> float:
@@ -528,39 +565,17 @@ def _choose_chain(
             return float(np.median(np.linalg.norm(pts - expected_m, axis=1)))
 
         seed = min(tracks, key=dist)
-    else:
-        seed = min(tracks, key=lambda b: (-len(tracks[b]), tracks[b][0]))
+        return grow(seed), seed
+    # longest: the stitched track present in most frames (a subject re-identified once
+    # outlasts a bystander who is seen longer than either of the subject's ids)
+    chains = {bid: grow(bid) for bid in tracks}
 
-    def limit(gap_s: float) -> float:
-        return STITCH_BASE_M + STITCH_SPEED_MPS * max(gap_s, 0.0)
+    def rank(bid: int) -> tuple[int, int, int]:
+        frames = sum(len(tracks[b]) for b in chains[bid])
+        return (-frames, tracks[chains[bid][0]][0], -len(tracks[bid]))
 
-    chain = [seed]
-    while True:  # forward: a new id starting after the chain's end, where the body was
-        last = tracks[chain[-1]][-1]
-        p_last = pelvis_at(chain[-1], last)
-        best = None
-        for bid, idx in tracks.items():
-            if bid in chain or idx[0] <= last:
-                continue
-            d = np.linalg.norm(pelvis_at(bid, idx[0]) - p_last)
-            if d <= limit(time_s[idx[0]] - time_s[last]) and (best is None or idx[0] < best[0]):
-                best = (idx[0], bid)
-        if best is None:
-            break
-        chain.append(best[1])
-    while True:  # backward: an id that ended before the chain's start, where it begins
-        first = tracks[chain[0]][0]
-        p_first = pelvis_at(chain[0], first)
-        best = None
-        for bid, idx in tracks.items():
-            if bid in chain or idx[-1] >= first:
-                continue
-            d = np.linalg.norm(pelvis_at(bid, idx[-1]) - p_first)
-            if d <= limit(time_s[first] - time_s[idx[-1]]) and (best is None or idx[-1] > best[0]):
-                best = (idx[-1], bid)
-        if best is None:
-            break
-        chain.insert(0, best[1])
+    seed = min(tracks, key=rank)
+    chain = chains[seed]
     return chain, seed
 
 
@@ -580,10 +595,12 @@ def read_kinect_json(
     path
         The ``.json`` / ``.json.gz`` file (gzip told by its magic bytes).
     subject
-        ``"longest"``: the body id present in most frames; ``"nearest"``: the body whose
-        median pelvis position is nearest ``expected_position_m``. Either way a new body id
-        that starts where the chosen body ended (tracker re-identification) is followed;
-        other bodies are ignored with a warning.
+        ``"nearest"``: the body whose median pelvis position is nearest
+        ``expected_position_m``; a new body id that starts where it ended (tracker
+        re-identification) is followed. ``"longest"``: the track so stitched that is present
+        in most frames (not the single id: a subject re-identified once can be seen longer
+        than a bystander who outlasts each of the subject's ids). Other bodies are ignored
+        with a warning.
     expected_position_m
         (3,) pelvis position in the depth-camera frame, metres (needed for ``"nearest"``).
 
