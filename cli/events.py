@@ -32,6 +32,7 @@ def events(insole_file: Path, as_json: bool, body_weight_N: float | None) -> Non
     Flight = total insole force below its unloaded baseline + max(20 N, 5 % body weight);
     times are interpolated between samples. None/"-" = not observed (see the flags).
     """
+    import dataclasses
     import json
 
     from pipeline.errors import JumplabError
@@ -49,7 +50,8 @@ def events(insole_file: Path, as_json: bool, body_weight_N: float | None) -> Non
         if estimated:
             total = total_force_N(insoles)["total"]
             body_weight_N = estimate_body_weight_N(insoles.time, total)
-        jumps = detect_jumps(insoles, body_weight_N=body_weight_N)
+        rejected = []
+        jumps = detect_jumps(insoles, body_weight_N=body_weight_N, rejected=rejected)
     except JumplabError as err:
         raise JumplabError(err.problem, path=insole_file, where=err.where) from None
 
@@ -60,6 +62,7 @@ def events(insole_file: Path, as_json: bool, body_weight_N: float | None) -> Non
             "body_weight_N": body_weight_N,
             "body_weight_estimated": estimated,
             "jumps": [j.as_dict() for j in jumps],
+            "not_counted": [dataclasses.asdict(r) for r in rejected],
         }
         click.echo(json.dumps(doc, indent=2))
         return
@@ -68,6 +71,8 @@ def events(insole_file: Path, as_json: bool, body_weight_N: float | None) -> Non
         f"{insole_file}: {len(jumps)} jump{'s' if len(jumps) != 1 else ''} "
         f"(body weight {body_weight_N:.0f} N, {how})"
     )
+    for r in rejected:
+        click.echo(f"  not counted: {1000 * r.duration_s:.0f} ms at {r.start_s:.3f} s ({r.reason})")
     if not jumps:
         return
     header = ["#", *COLUMNS, "flags"]

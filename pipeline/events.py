@@ -27,6 +27,11 @@ pressure insoles, whose unloaded reading is not zero (a few N to ~20 N per insol
    (the paper's protocol has 3–5 s of quiet standing after each jump); ``None`` and the flag
    ``"not_settled"`` when that never happens before the next take-off or the record's end.
 
+Candidates outside ``[min_flight_s, max_flight_s]`` (before or after the refinement of step 4)
+are not jumps; those lasting at least ``min_contact_s`` are reported as
+:class:`RejectedFlight` when the caller asks (``rejected``), so that a hop too short to count or
+insoles taken off do not vanish without a trace.
+
 Flags: ``"cut_by_start"`` / ``"cut_by_end"`` (the flight touches the start / end of the record
 or a long gap: take-off / touchdown unseen, then ``None``), ``"not_settled"``.
 """
@@ -74,6 +79,16 @@ class Jump:
         }
         out["flags"] = list(self.flags)
         return out
+
+
+@dataclass(frozen=True)
+class RejectedFlight:
+    """A low-force interval not counted as a jump: start (s, the series' clock), duration (s)
+    and why (``"shorter than min_flight_s"`` or ``"longer than max_flight_s"``)."""
+
+    start_s: float
+    duration_s: float
+    reason: str
 
 
 def total_force_N(force: TimeSeries, *, max_gap_s: float = 0.05) -> dict[str, np.ndarray]:
@@ -185,6 +200,7 @@ def detect_jumps(
     settle_hold_s: float = 0.5,
     max_gap_s: float = 0.05,
     quiet_window_s: float = 1.0,
+    rejected: list[RejectedFlight] | None = None,
 ) -> list[Jump]:
     """Jumps (flight phases) in an insole force record; see the module docstring.
 
@@ -210,6 +226,9 @@ def detect_jumps(
         Missing-sample gaps bridged linearly (s).
     quiet_window_s
         Window for the body-weight estimate (s).
+    rejected
+        When given, the candidates outside the accepted flight durations that last at least
+        ``min_contact_s`` are appended to it (:class:`RejectedFlight`).
     """
     t = force.time
     if len(t) < 3:
@@ -237,11 +256,13 @@ def detect_jumps(
         if a > 0 and b < len(f) and low[a - 1] and low[b] and (b - a) * dt < min_contact_s:
             low[a:b] = True
     starts, stops = _runs(low)
-    keep = [
-        (int(a), int(b))
-        for a, b in zip(starts, stops, strict=True)
-        if min_flight_s <= (b - a) * dt <= max_flight_s
-    ]
+    keep = []
+    for a, b in zip(starts, stops, strict=True):
+        duration = (b - a) * dt
+        if min_flight_s <= duration <= max_flight_s:
+            keep.append((int(a), int(b)))
+        elif rejected is not None and duration >= min_contact_s:
+            rejected.append(_rejected(float(t[a]), duration, min_flight_s))
 
     ok = finite & (np.abs(f - bw) <= settle_band * bw)
     hold = max(int(math.ceil(settle_hold_s / dt - 1e-9)), 1)
@@ -296,6 +317,8 @@ def detect_jumps(
                     per_foot[f"{side}_touchdown_s"] = _crossing(t, fs, i, side_level_td)
         flight = None if takeoff is None or touchdown is None else touchdown - takeoff
         if flight is not None and not (min_flight_s <= flight <= max_flight_s):
+            if rejected is not None:
+                rejected.append(_rejected(takeoff, flight, min_flight_s))
             continue
         jumps.append(
             Jump(
@@ -309,6 +332,12 @@ def detect_jumps(
             )
         )
     return jumps
+
+
+def _rejected(start_s: float, duration_s: float, min_flight_s: float) -> RejectedFlight:
+    short = duration_s < min_flight_s
+    reason = "shorter than min_flight_s" if short else "longer than max_flight_s"
+    return RejectedFlight(float(start_s), float(duration_s), reason)
 
 
 def with_jump_events(series: TimeSeries, jumps: list[Jump]) -> TimeSeries:

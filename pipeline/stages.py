@@ -17,6 +17,10 @@ from typing import Any
 
 from pipeline.orchestrate import Param, Stage, StageSkipped
 
+REJECTED_FLIGHTS_CSV = "rejected_flights.csv"
+"""Events stage table of the low-force intervals not counted as jumps
+(:class:`pipeline.events.RejectedFlight`)."""
+
 
 def _write_json(path: Path, data: Any) -> None:
     from pipeline.io.atomic import write_text
@@ -179,20 +183,37 @@ def run_sync(inputs: dict, params: dict, out: Path):
     return {"clock": clock, "insoles": insoles}
 
 
+def _read_rows(path: Path) -> list[dict]:
+    """Rows of a CSV this package wrote, as dicts of strings."""
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
 def run_events(inputs: dict, params: dict, out: Path):
     """Jumps (take-off, flight, touchdown, settled) from the insoles' total normal force."""
     import pandas as pd
 
-    from pipeline.events import Jump, detect_jumps
+    from pipeline.events import Jump, RejectedFlight, detect_jumps
     from pipeline.io.atomic import write_csv
 
     insoles = inputs["sync"]["insoles"]
+    rejected: list[RejectedFlight] = []
     jumps = detect_jumps(
         insoles,
         body_weight_N=None,
         min_flight_s=params["min_flight_s"],
         settle_band=params["settle_band"],
         settle_hold_s=params["settle_hold_s"],
+        rejected=rejected,
+    )
+    write_csv(
+        out / REJECTED_FLIGHTS_CSV,
+        pd.DataFrame(
+            [dataclasses.asdict(r) for r in rejected],
+            columns=[f.name for f in dataclasses.fields(RejectedFlight)],
+        ),
     )
     rows = [{"jump": i + 1, **j.as_dict()} for i, j in enumerate(jumps)]
     columns = ["jump", *(f.name for f in dataclasses.fields(Jump))]  # a header even with none
@@ -311,7 +332,13 @@ def run_session_report(inputs: dict, params: dict, out: Path):
             landings=landings.table,
             video=params["qc_video"],
         )
+    jump_detection = None
+    if "events" in inputs:
+        rejected_csv = out.parent / "05_events" / REJECTED_FLIGHTS_CSV
+        rejected = _read_rows(rejected_csv) if rejected_csv.exists() else []
+        jump_detection = {"jumps": len(inputs["events"]), "rejected": rejected}
     quality = quality_sections(
+        jump_detection=jump_detection,
         kinect=session.kinect.info if session.kinect is not None else None,
         com=com.info.get("quality") if com is not None else None,
         lab_frame=inputs["align"]["frame"].as_dict() if "align" in inputs else None,

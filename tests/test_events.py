@@ -182,6 +182,24 @@ def test_no_jumps_while_standing_or_stepping_and_none_for_long_unloading():
     assert detect_jumps(TimeSeries(t, {"total_force_N": 2 * off}), body_weight_N=BW) == []
 
 
+def test_intervals_not_counted_are_reported_with_their_reason():
+    # a real jump, a hop whose flight is 60 ms, and insoles unloaded for 3 s
+    ts, _ = insole_series(100.0, [(3.0, 3.45), (7.0, 7.06)], duration_s=16.0, seed=4)
+    off = (ts.time > 11.0) & (ts.time < 14.0)
+    data = {k: np.where(off, 8.0, ts[k]) for k in ("left_force_N", "right_force_N")}
+    ts = TimeSeries(ts.time, data, units={k: "N" for k in data})
+    rejected = []
+    jumps = detect_jumps(ts, body_weight_N=BW, rejected=rejected)
+    assert [round(j.takeoff_s, 1) for j in jumps] == [3.0]
+    assert [(round(r.start_s, 1), r.reason) for r in rejected] == [
+        (7.0, "shorter than min_flight_s"),
+        (11.0, "longer than max_flight_s"),
+    ]
+    assert rejected[0].duration_s == pytest.approx(0.06, abs=0.02)
+    assert rejected[1].duration_s == pytest.approx(3.0, abs=0.02)
+    assert detect_jumps(ts, body_weight_N=BW) == jumps  # the list is only filled when given
+
+
 def test_short_gaps_are_bridged_and_events_marked():
     ts, _ = insole_series(100.0, [(3.0, 3.45)], seed=9)
     left = ts["left_force_N"].copy()

@@ -176,7 +176,15 @@ def test_quality_sections_from_stage_summaries(tmp_path):
         lab_frame={"method": "imu", "tilt_residual_deg": 1.234, "foot_height_m": 0.052},
         sync={"offset_s": 0.1123, "drift": 3.1e-5, "confidence": 0.93, "method": "ncc"},
         skipped={"torque": "no insole file"},
+        jump_detection={
+            "jumps": 19,
+            "rejected": [{"start_s": "12.3456", "duration_s": "0.062", "reason": "too short"}] * 12,
+        },
     )
+    jumps = sections["Jump detection"]
+    assert jumps["jumps found"] == "19" and jumps["low-force intervals not counted"] == "12"
+    assert jumps["not counted at 12.35 s"] == "62 ms, too short"
+    assert jumps["not counted, further"].startswith("2 ")
     assert sections["Kinect body tracking"]["frames without a body"] == "12 (0.4 %)"
     assert sections["Kinect body tracking"]["body ids seen"] == "1, 4 (chosen: 1)"
     assert sections["Kinect body tracking"]["warning 1"] == "two bodies in frames 10-20"

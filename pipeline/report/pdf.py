@@ -42,6 +42,7 @@ from pipeline.io.atomic import atomic_open
 
 A4_PORTRAIT_IN = (8.27, 11.69)
 QUALITY_LINES_PER_PAGE = 46
+MAX_REJECTED_ROWS = 10
 HALF_PAGE_ASPECT = 0.62
 TABLE_ROWS_PER_PAGE = 32
 TABLE_PAGE_LINES = TABLE_ROWS_PER_PAGE + 3
@@ -113,6 +114,7 @@ def _pct(share: float) -> str:
 
 def quality_sections(
     *,
+    jump_detection: Mapping[str, Any] | None = None,
     kinect: Mapping[str, Any] | None = None,
     com: Mapping[str, Any] | None = None,
     lab_frame: Mapping[str, Any] | None = None,
@@ -124,6 +126,10 @@ def quality_sections(
 
     Parameters (each optional; a missing one gives no section, except ``skipped``)
     ----------
+    jump_detection
+        ``jumps`` (count found by the events stage) and ``rejected``: rows of its
+        ``rejected_flights.csv`` (``start_s``, ``duration_s``, ``reason``), the low-force
+        intervals not counted as jumps; the first ``MAX_REJECTED_ROWS`` are listed.
     kinect
         The Kinect series' ``info`` (interfaces.md): ``frames``, ``frames_without_body``,
         ``frame_id_gaps``, ``body_ids``, ``chosen_body_id``, ``warnings``.
@@ -144,6 +150,18 @@ def quality_sections(
         those the stages added (e.g. the sync stage's coverage and body-weight checks).
     """
     out: dict[str, dict[str, str]] = {}
+    if jump_detection is not None:
+        rejected = list(jump_detection.get("rejected", []))
+        rows = {
+            "jumps found": str(jump_detection.get("jumps", 0)),
+            "low-force intervals not counted": str(len(rejected)),
+        }
+        for r in rejected[:MAX_REJECTED_ROWS]:
+            start, duration = float(r["start_s"]), float(r["duration_s"])
+            rows[f"not counted at {start:.2f} s"] = f"{1000 * duration:.0f} ms, {r['reason']}"
+        if len(rejected) > MAX_REJECTED_ROWS:
+            rows["not counted, further"] = f"{len(rejected) - MAX_REJECTED_ROWS} (events stage CSV)"
+        out["Jump detection"] = rows
     if kinect is not None:
         rows = {}
         if "frames" in kinect:
