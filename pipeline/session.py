@@ -45,6 +45,9 @@ NO_BELT_LOG_WARNING = (
     "(0 m/s) at every landing"
 )
 CIRCUMFERENCE_RANGE_M = (0.03, 2.0)
+BMI_RANGE = (13.0, 45.0)
+"""Plausible body-mass index (kg/m²): outside it :func:`mass_height_warning` warns (a mass in
+pounds gives about 2.2 x the real index); each value alone passes ``PLAUSIBLE``."""
 
 
 @dataclass(frozen=True)
@@ -403,6 +406,9 @@ def load_session(folder: str | Path, *, subject: Subject | None = None) -> Sessi
         streams["kinect"] = add_warnings(
             streams["kinect"], [NO_BELT_LOG_WARNING.format(protocol=session.manifest["protocol"])]
         )
+    warning = mass_height_warning(session.subject)
+    if warning and "kinect" in streams:
+        streams["kinect"] = add_warnings(streams["kinect"], [warning])
     insoles = streams.get("insoles")
     size = insoles.info.get("insole_size") if insoles is not None else None
     if size and session.subject.insole_size and size != session.subject.insole_size:
@@ -446,6 +452,20 @@ def coverage_warning(
     if share < FULL_COVER_SHARE:
         return f"{span}: only {100 * share:.0f} % of the Kinect record is covered"
     return None
+
+
+def mass_height_warning(subject: Subject) -> str | None:
+    """A warning when mass_kg / height_m² lies outside ``BMI_RANGE`` (the Hanavan segment
+    masses and every force scaled by the mass would be off), else None."""
+    bmi = subject.mass_kg / subject.height_m**2
+    low, high = BMI_RANGE
+    if low <= bmi <= high:
+        return None
+    hint = "is mass_kg in pounds?" if bmi > high else "are mass_kg and height_m right?"
+    return (
+        f"{subject.source or 'subject.json'}: mass_kg {subject.mass_kg:g} and height_m {subject.height_m:g} give a "
+        f"body-mass index of {bmi:.0f} kg/m², expected {low:g} to {high:g}: {hint}"
+    )
 
 
 def add_warnings(ts: TimeSeries, warnings: list[str]) -> TimeSeries:

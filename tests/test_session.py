@@ -108,6 +108,20 @@ def test_load_session_finds_subject_in_parent(tmp_path):
     assert session.clock_offset_s is None
 
 
+def test_mass_in_pounds_is_flagged_by_the_body_mass_index(tmp_path):
+    make_study(tmp_path)
+    subject_json = tmp_path / "S1" / "subject.json"
+    assert not any(
+        "body-mass index" in w
+        for w in load_session(tmp_path / "S1" / "forward_none").kinect.info["warnings"]
+    )
+    subject_json.write_text(json.dumps({**SUBJECT, "mass_kg": 163}))  # 74 kg in pounds
+    warnings = load_session(tmp_path / "S1" / "forward_none").kinect.info["warnings"]
+    (warning,) = [w for w in warnings if "body-mass index" in w]
+    assert "subject.json: mass_kg 163 and height_m 1.78" in warning
+    assert "index of 51 kg/m²" in warning and "pounds" in warning
+
+
 def test_height_in_centimetres_is_explained(tmp_path):
     path = tmp_path / "subject.json"
     path.write_text(json.dumps({**SUBJECT, "height_m": 178}))
