@@ -58,7 +58,7 @@ times (no resampling of the force):
    eccentric one); after landings from higher jumps it creeps faster (14 mm/s 0.5 s after a
    1.6 m/s landing), and the anchor then takes that motion for an error: a fixed window 1-2 s
    after touchdown avoids it but, further away, gave concentric k2 errors of RMS 4.7 % against
-   4.2 % (the random walk again).
+   3.7 % on seeds 0-9 (the random walk again).
 
 Outputs are the CoM drop below its touchdown height ``com_drop_m`` (= r_td - r for a vertical
 jump: the CoM moves along the leg to 0.1 %), its modelled 1-σ error ``com_drop_sd_m`` (step 5,
