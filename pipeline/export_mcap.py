@@ -397,7 +397,7 @@ def load_session_outputs(session_out_dir: str | Path) -> dict[str, Any]:
         forces = lab_forces(
             results["sync"]["insoles"], com, insole_size=session.subject.insole_size
         )
-    jumps = results.get("events") or []
+    jumps = results["events"]["jumps"] if "events" in results else []
     events = with_jump_events(TimeSeries(np.zeros(0)), list(jumps)).events
     return {
         "joints_lab": com,

@@ -183,16 +183,10 @@ def run_sync(inputs: dict, params: dict, out: Path):
     return {"clock": clock, "insoles": insoles}
 
 
-def _read_rows(path: Path) -> list[dict]:
-    """Rows of a CSV this package wrote, as dicts of strings."""
-    import csv
-
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
-
-
 def run_events(inputs: dict, params: dict, out: Path):
-    """Jumps (take-off, flight, touchdown, settled) from the insoles' total normal force."""
+    """Jumps (take-off, flight, touchdown, settled) from the insoles' total normal force.
+
+    Returns ``{"jumps": [Jump], "rejected": [RejectedFlight]}`` (both also written as CSV)."""
     import pandas as pd
 
     from pipeline.events import Jump, RejectedFlight, detect_jumps
@@ -220,7 +214,7 @@ def run_events(inputs: dict, params: dict, out: Path):
     frame = pd.DataFrame(rows, columns=columns)
     frame["flags"] = frame["flags"].map(lambda f: ";".join(f))
     write_csv(out / "events.csv", frame)
-    return jumps
+    return {"jumps": jumps, "rejected": rejected}
 
 
 def run_landings(inputs: dict, params: dict, out: Path):
@@ -233,7 +227,7 @@ def run_landings(inputs: dict, params: dict, out: Path):
     landings = extract_landings(
         inputs["com"],
         inputs["sync"]["insoles"],
-        inputs["events"],
+        inputs["events"]["jumps"],
         session.treadmill,
         subject=session.subject.id,
         session=session.id,
@@ -332,13 +326,8 @@ def run_session_report(inputs: dict, params: dict, out: Path):
             landings=landings.table,
             video=params["qc_video"],
         )
-    jump_detection = None
-    if "events" in inputs:
-        rejected_csv = out.parent / "05_events" / REJECTED_FLIGHTS_CSV
-        rejected = _read_rows(rejected_csv) if rejected_csv.exists() else []
-        jump_detection = {"jumps": len(inputs["events"]), "rejected": rejected}
     quality = quality_sections(
-        jump_detection=jump_detection,
+        jump_detection=inputs.get("events"),
         kinect=session.kinect.info if session.kinect is not None else None,
         com=com.info.get("quality") if com is not None else None,
         lab_frame=inputs["align"]["frame"].as_dict() if "align" in inputs else None,
@@ -360,7 +349,8 @@ def run_session_report(inputs: dict, params: dict, out: Path):
     if "torque" in inputs:
         t = inputs["torque"]["table"]
         tables.append(("Torque peaks", t, "Peak extensor moments per landing and leg."))
-    figures = _figures_in([out.parent / "07_torque"]) if "torque" in inputs else []
+    figures = _figures_in([out.parent / s.folder for s in SESSION_STAGES if s.name == "torque"])
+    figures = figures if "torque" in inputs else []
     if sheets:  # listed, not embedded: a PDF of dozens of full-page images is slow and heavy
         import pandas as pd
 
@@ -867,7 +857,3 @@ STUDY_STAGES = STUDY_STAGES + (
 )
 
 STAGES: tuple[Stage, ...] = SESSION_STAGES + STUDY_STAGES
-
-
-def stage_names() -> list[str]:
-    return [s.name for s in STAGES]

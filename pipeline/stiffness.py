@@ -246,19 +246,12 @@ def stiffness_curve(alpha_rad, k1_N_per_m: float, k2_Nm_per_rad: float, segment_
     return 1.0 / (x[:, 0] * 2 / k1_N_per_m + x[:, 1] * segment_length_m**2 / k2_Nm_per_rad)
 
 
-def _wls(alpha: np.ndarray, k: np.ndarray, compression_m=None, compression_sd_m=None):
-    """(a, b, R²) of 1/k ≈ a sin² + b cos² (no intercept), least squares (module docstring).
-
-    With the compression Δ (m) and its propagated error sd_Δ (m) given, weighted by the inverse
-    variances of the measured 1/k = Δ / (k Δ), ``(k Δ / sd_Δ)²``; unweighted without. R² is
-    about the (weighted) mean of 1/k.
-    """
+def _wls(alpha: np.ndarray, k: np.ndarray, weights: np.ndarray | None = None):
+    """(a, b, R²) of 1/k ≈ a sin² + b cos² (no intercept), least squares, weighted by
+    ``weights`` when given (module docstring); R² is about the (weighted) mean of 1/k."""
     x = regressors(alpha)
     inv_k = 1.0 / k
-    if compression_sd_m is None:
-        w = np.ones_like(inv_k)
-    else:
-        w = (k * compression_m / compression_sd_m) ** 2
+    w = np.ones_like(inv_k) if weights is None else np.asarray(weights, dtype=float)
     sw = np.sqrt(w / np.mean(w))
     (a, b), *_ = np.linalg.lstsq(x * sw[:, None], inv_k * sw, rcond=None)
     resid = inv_k - x @ np.array([a, b])
@@ -307,12 +300,9 @@ def _fit_once(
     ok = np.isfinite(k_con) & (k_con > 0)
     if ok.sum() >= 2:
         con = series[con_rows][ok]
-        a2, b2, r2 = _wls(
-            con["knee_angle_rad"].to_numpy(),
-            k_con[ok],
-            con["compression_m"].to_numpy(),
-            con["compression_sd_m"].to_numpy(),
-        )
+        # inverse variances of the measured 1/k = Δ / (k Δ): (k Δ / sd_Δ)²
+        weights = (k_con[ok] * con["compression_m"] / con["compression_sd_m"]).to_numpy() ** 2
+        a2, b2, r2 = _wls(con["knee_angle_rad"].to_numpy(), k_con[ok], weights)
         d = damping.to_numpy()
         mean_d = float(d[np.isfinite(d)].mean()) if np.isfinite(d).any() else nan
         out[PHASES[1]] = (*_to_k(a2, b2, l), r2, int(ok.sum()), mean_d)

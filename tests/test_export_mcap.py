@@ -246,7 +246,7 @@ def _session_out(tmp_path):
         "01_ingest": session,
         "04_sync": {"clock": clock, "insoles": clock.apply(insoles)},  # as run_sync returns
         "03_com": kin,
-        "05_events": [jump],
+        "05_events": {"jumps": [jump], "rejected": []},  # as run_events returns
     }
     for folder, result in stages.items():
         (out / folder).mkdir(parents=True)

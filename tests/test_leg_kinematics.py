@@ -70,9 +70,11 @@ def run_jumps(n: int, rate_hz: float, noise_N: float, seed: int):
     return out
 
 
-def _at(jump, key, after_lowest_s):
+def _at(jump, values, after_lowest_s):
+    """``values`` (one per sample of the jump's landing) ``after_lowest_s`` s after its lowest
+    point, linearly interpolated."""
     land = jump["land"]
-    return float(np.interp(land.info["lowest_s"] + after_lowest_s, land.time, jump[key]))
+    return float(np.interp(land.info["lowest_s"] + after_lowest_s, land.time, values))
 
 
 @pytest.fixture(scope="module")
@@ -115,11 +117,11 @@ def test_noisy_motion_is_unbiased_and_its_error_model_calibrated(noisy):
     # from 1 s of quiet standing (50 first differences: about 10 % sampling error each)
     assert abs(np.median(noise) / 2.1 - 1) < 0.1 and np.all(np.abs(noise / 2.1 - 1) < 0.4)
     for after in (0.05, 0.1, 0.2):
-        vy = np.array([_at(j, "vy_err_mps", after) for j in noisy])
+        vy = np.array([_at(j, j["vy_err_mps"], after) for j in noisy])
         assert abs(vy.mean()) < 3 * vy.std() / math.sqrt(n), after
         assert vy.std() < 5e-3, after  # measured 3.1-3.2 mm/s
-        drop = np.array([_at(j, "drop_err_m", after) for j in noisy])
-        sd = np.array([_at({**j, "sd": j["land"]["com_drop_sd_m"]}, "sd", after) for j in noisy])
+        drop = np.array([_at(j, j["drop_err_m"], after) for j in noisy])
+        sd = np.array([_at(j, j["land"]["com_drop_sd_m"], after) for j in noisy])
         z_rms = math.sqrt(np.mean((drop / sd) ** 2))
         # the stiffness fit weights by it; measured 1.4 (the take-off here is shallower than the
         # generator's: 0.8 ms SD against the modelled 0.43 ms)

@@ -161,6 +161,7 @@ def test_long_text_cells_are_shortened():
 
 
 def test_quality_sections_from_stage_summaries(tmp_path):
+    from pipeline.events import RejectedFlight
     from pipeline.report.pdf import quality_sections
 
     sections = quality_sections(
@@ -177,13 +178,15 @@ def test_quality_sections_from_stage_summaries(tmp_path):
         sync={"offset_s": 0.1123, "drift": 3.1e-5, "confidence": 0.93, "method": "ncc"},
         skipped={"torque": "no insole file"},
         jump_detection={
-            "jumps": 19,
-            "rejected": [{"start_s": "12.3456", "duration_s": "0.062", "reason": "too short"}] * 12,
+            "jumps": [None] * 19,
+            "rejected": [RejectedFlight(12.3456 + k, 0.062, "too short") for k in range(12)],
         },
     )
     jumps = sections["Jump detection"]
     assert jumps["jumps found"] == "19" and jumps["low-force intervals not counted"] == "12"
     assert jumps["not counted at 12.35 s"] == "62 ms, too short"
+    assert jumps["not counted at 21.35 s"] == "62 ms, too short"  # the 10th
+    assert "not counted at 22.35 s" not in jumps
     assert jumps["not counted, further"].startswith("2 ")
     assert sections["Kinect body tracking"]["frames without a body"] == "12 (0.4 %)"
     assert sections["Kinect body tracking"]["body ids seen"] == "1, 4 (chosen: 1)"

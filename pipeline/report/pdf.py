@@ -127,9 +127,9 @@ def quality_sections(
     Parameters (each optional; a missing one gives no section, except ``skipped``)
     ----------
     jump_detection
-        ``jumps`` (count found by the events stage) and ``rejected``: rows of its
-        ``rejected_flights.csv`` (``start_s``, ``duration_s``, ``reason``), the low-force
-        intervals not counted as jumps; the first ``MAX_REJECTED_ROWS`` are listed.
+        The events stage's result: ``jumps`` (the jumps found) and ``rejected``
+        (:class:`pipeline.events.RejectedFlight`, the low-force intervals not counted as jumps);
+        the first ``MAX_REJECTED_ROWS`` are listed.
     kinect
         The Kinect series' ``info`` (interfaces.md): ``frames``, ``frames_without_body``,
         ``frame_id_gaps``, ``body_ids``, ``chosen_body_id``, ``warnings``.
@@ -151,14 +151,13 @@ def quality_sections(
     """
     out: dict[str, dict[str, str]] = {}
     if jump_detection is not None:
-        rejected = list(jump_detection.get("rejected", []))
+        rejected = list(jump_detection["rejected"])
         rows = {
-            "jumps found": str(jump_detection.get("jumps", 0)),
+            "jumps found": str(len(jump_detection["jumps"])),
             "low-force intervals not counted": str(len(rejected)),
         }
         for r in rejected[:MAX_REJECTED_ROWS]:
-            start, duration = float(r["start_s"]), float(r["duration_s"])
-            rows[f"not counted at {start:.2f} s"] = f"{1000 * duration:.0f} ms, {r['reason']}"
+            rows[f"not counted at {r.start_s:.2f} s"] = f"{1000 * r.duration_s:.0f} ms, {r.reason}"
         if len(rejected) > MAX_REJECTED_ROWS:
             rows["not counted, further"] = f"{len(rejected) - MAX_REJECTED_ROWS} (events stage CSV)"
         out["Jump detection"] = rows

@@ -26,7 +26,6 @@ byte-identical files.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -327,8 +326,3 @@ def write_study(
     path = out / "study.toml"
     write_text(path, "\n".join(lines))
     return path
-
-
-def fraction_unstable(table) -> float:
-    """Share of landings the virtual human did not hold (observed_stable == 0)."""
-    return float(1.0 - table["observed_stable"].mean()) if len(table) else math.nan
