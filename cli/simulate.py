@@ -92,12 +92,21 @@ def _conditions(value: str) -> list[str]:
     type=click.FloatRange(10.0, 200.0),
     help="Insole sampling rate (Hz).",
 )
+@click.option(
+    "--belt-response",
+    default=1.0,
+    show_default=True,
+    type=click.FloatRange(0.0, 3.0),
+    help="How strongly the virtual subject responds to belt control: 0 = physics only; 1 = "
+    "calibrated to the paper (about 8 % lower peak knee and ankle moments under buffer control).",
+)
 def simulate(out_dir, subjects, vertical, forward, conditions, seed, kinect_gzip, mcap,
-             insole_rate):  # fmt: skip
+             insole_rate, belt_response):  # fmt: skip
     """Generate a virtual study: Table-1 subjects jumping on the treadmill.
 
     Writes study.toml, S<i>/subject.json and per session the Kinect JSON, Moticon insole
-    export, belt log (and an MCAP copy) plus truth/ tables the pipeline never reads.
+    export, belt log (and an MCAP copy) plus truth/ tables the pipeline never reads (with
+    truth/torque_effect.csv per subject: the effect of belt control planted in its landings).
     Same seed, same bytes.
     """
     import time
@@ -126,6 +135,7 @@ def simulate(out_dir, subjects, vertical, forward, conditions, seed, kinect_gzip
         kinect_gzip=kinect_gzip,
         mcap=mcap,
         insole_rate_hz=insole_rate,
+        belt_response=belt_response,
         progress=lambda line: click.echo(f"  {line}", err=True),
     )
     click.echo(f"wrote {path} in {time.perf_counter() - start:.1f} s")

@@ -26,6 +26,8 @@ Steps (docs/model.md §10 for the body model):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -57,7 +59,87 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
 
 
-def _model_joints(body: BodyModel) -> list[str]:
+@dataclass(frozen=True)
+class GridJoints:
+    """The Kinect joints on a uniform grid, gaps bridged, not filtered (:func:`grid_joints`)."""
+
+    time: np.ndarray  # (n,) s, Kinect clock, uniform at ``rate_hz``
+    rate_hz: float
+    joints: dict[str, np.ndarray]  # name -> (n, 3) m, lab frame; NaN where ``gap``
+    gap: np.ndarray  # (n,) bool: a joint the body model needs is still missing
+    quality: dict[str, Any]
+
+
+def grid_joints(
+    kinect_lab: TimeSeries,
+    needed: Sequence[str],
+    *,
+    rate_hz: float | None = None,
+    max_gap_s: float,
+    min_confidence: int,
+) -> GridJoints:
+    """Steps 1-3 of the module docstring: the joints on a uniform grid, low-confidence joints
+    missing, short gaps interpolated; frames still missing one of ``needed`` are NaN."""
+    src = kinect_lab.info.get("source")
+    names = list(kinect_lab.info.get("joint_names", []))
+    if not names:
+        raise JumplabError("the Kinect stream lists no joint names", path=src)
+    if len(kinect_lab) < 2:
+        raise JumplabError("the Kinect stream has fewer than two frames", path=src)
+    rate = float(rate_hz) if rate_hz else nominal_rate_hz(kinect_lab.time)
+    t = kinect_lab.time
+    n_grid = int(np.floor((t[-1] - t[0]) * rate + 0.5)) + 1
+    grid = t[0] + np.arange(n_grid) / rate
+    slot = np.rint((t - t[0]) * rate).astype(np.int64)
+    first = np.concatenate([[True], slot[1:] != slot[:-1]])  # one frame per slot (the first)
+    slot_rows = np.flatnonzero(first)
+    missing_joint = [n for n in needed if n not in kinect_lab]
+    if missing_joint:
+        raise JumplabError(f"the Kinect stream lacks joints {missing_joint}", path=src)
+    if "joint_confidence" in kinect_lab:
+        conf = np.asarray(kinect_lab["joint_confidence"])
+    else:
+        conf = np.full((len(t), len(names)), 2, dtype=np.int8)
+    col = {n: i for i, n in enumerate(names)}
+    raw: dict[str, np.ndarray] = {}
+    for name in names:
+        if name not in kinect_lab:
+            continue
+        values = np.array(kinect_lab[name], dtype=float)
+        values[conf[:, col[name]] < min_confidence] = np.nan
+        on_grid = np.full((n_grid, 3), np.nan)
+        on_grid[slot[slot_rows]] = values[slot_rows]
+        raw[name] = on_grid
+    stack = np.stack([raw[n] for n in needed], axis=1)  # (n, joints, 3)
+    tracked = np.isfinite(stack).all(axis=2).any(axis=1)
+    max_gap = int(np.floor(max_gap_s * rate + 1e-9))
+    joints: dict[str, np.ndarray] = {}
+    was_missing = np.zeros(n_grid, bool)
+    for name, values in raw.items():
+        filled, _ = fill_short_gaps(values, max_gap)
+        if name in needed:
+            was_missing |= np.isnan(values).any(axis=1) & np.isfinite(filled).all(axis=1)
+        joints[name] = filled
+    gap = ~np.all([np.isfinite(joints[n]).all(axis=1) for n in needed], axis=0)
+    for values in joints.values():
+        values[gap] = np.nan
+    model_cols = [col[n] for n in needed if n in col]
+    conf_tracked = conf[slot_rows][:, model_cols]
+    conf_tracked = conf_tracked[conf_tracked >= 0]
+    runs_missing = [b - a for a, b in _runs(~tracked)]
+    quality: dict[str, Any] = {
+        "missing_share": float(np.mean(~tracked)),
+        "low_confidence_share": float(np.mean(conf_tracked == 1)) if conf_tracked.size else 0.0,
+        "filled_share": float(np.mean(was_missing & ~gap)),
+        "gap_share": float(np.mean(gap)),
+        "longest_gap_s": float(max(runs_missing, default=0) / rate),
+        "duplicate_frames": int(len(t) - len(slot_rows)),
+    }
+    return GridJoints(grid, rate, joints, gap, quality)
+
+
+def model_joints(body: BodyModel) -> list[str]:
+    """The joints the body model's segments use (and PELVIS, NECK), sorted."""
     names = {"PELVIS", "NECK"}
     for s in body.segments:
         names.update((s.proximal, s.distal, *s.lateral))
@@ -72,8 +154,9 @@ def compute_com(
     cutoff_hz: float,
     max_gap_s: float,
     min_confidence: int,
-) -> TimeSeries:
-    """Whole-body and segment CoM kinematics on a uniform grid (module docstring).
+) -> tuple[TimeSeries, BodyModel]:
+    """Whole-body and segment CoM kinematics on a uniform grid (module docstring), and the
+    body model fitted to the filtered skeleton that they were computed with.
 
     Parameters
     ----------
@@ -85,7 +168,8 @@ def compute_com(
     rate_hz
         Output rate (Hz); default: the stream's nominal rate.
     cutoff_hz
-        Low-pass cut-off (Hz) applied to the joints before differentiation; 0 disables it.
+        Low-pass cut-off (Hz, the -3 dB point) applied to the joints before differentiation;
+        0 disables it.
     max_gap_s
         Longest run of missing samples (s) that is interpolated.
     min_confidence
@@ -103,59 +187,20 @@ def compute_com(
         ``filled_share``: slots whose values were interpolated; ``gap_share``;
         ``longest_gap_s``: the longest run of slots with no tracked body) and ``com_parameters``.
     """
-    src = kinect_lab.info.get("source")
-    names = list(kinect_lab.info.get("joint_names", []))
-    if not names:
-        raise JumplabError("the Kinect stream lists no joint names", path=src)
-    if len(kinect_lab) < 2:
-        raise JumplabError("the Kinect stream has fewer than two frames", path=src)
-    rate = float(rate_hz) if rate_hz else nominal_rate_hz(kinect_lab.time)
-    t = kinect_lab.time
-    n_grid = int(np.floor((t[-1] - t[0]) * rate + 0.5)) + 1
-    grid = t[0] + np.arange(n_grid) / rate
-    slot = np.rint((t - t[0]) * rate).astype(np.int64)
-    first = np.concatenate([[True], slot[1:] != slot[:-1]])  # one frame per slot (the first)
-    slot_rows = np.flatnonzero(first)
-
-    needed = _model_joints(body)
-    missing_joint = [n for n in needed if n not in kinect_lab]
-    if missing_joint:
-        raise JumplabError(f"the Kinect stream lacks joints {missing_joint}", path=src)
-    if "joint_confidence" in kinect_lab:
-        conf = np.asarray(kinect_lab["joint_confidence"])
-    else:
-        conf = np.full((len(t), len(names)), 2, dtype=np.int8)
-    col = {n: i for i, n in enumerate(names)}
-
-    raw: dict[str, np.ndarray] = {}
-    for name in names:
-        if name not in kinect_lab:
-            continue
-        values = np.array(kinect_lab[name], dtype=float)
-        values[conf[:, col[name]] < min_confidence] = np.nan
-        on_grid = np.full((n_grid, 3), np.nan)
-        on_grid[slot[slot_rows]] = values[slot_rows]
-        raw[name] = on_grid
-
-    stack = np.stack([raw[n] for n in needed], axis=1)  # (n, joints, 3)
-    tracked = np.isfinite(stack).all(axis=2).any(axis=1)
-    max_gap = int(np.floor(max_gap_s * rate + 1e-9))
-    joints: dict[str, np.ndarray] = {}
-    was_missing = np.zeros(n_grid, bool)
-    for name, values in raw.items():
-        filled, _ = fill_short_gaps(values, max_gap)
-        if name in needed:
-            was_missing |= np.isnan(values).any(axis=1) & np.isfinite(filled).all(axis=1)
-        joints[name] = filled
-    gap = ~np.all([np.isfinite(joints[n]).all(axis=1) for n in needed], axis=0)
-    for name in joints:
-        joints[name][gap] = np.nan
-        if cutoff_hz > 0:
+    g = grid_joints(
+        kinect_lab,
+        model_joints(body),
+        rate_hz=rate_hz,
+        max_gap_s=max_gap_s,
+        min_confidence=min_confidence,
+    )
+    rate, gap, joints = g.rate_hz, g.gap, dict(g.joints)
+    if cutoff_hz > 0:
+        for name in joints:
             out = np.full_like(joints[name], np.nan)
             for a, b in _runs(~gap):
                 out[a:b] = lowpass(joints[name][a:b], rate, cutoff_hz)
             joints[name] = out
-
     fitted = body.fitted_to(joints)
     com = fitted.com(joints)
     vel = derivative(com, rate)
@@ -169,23 +214,10 @@ def compute_com(
         data[f"seg_{seg_name}_rot"] = state["rotation"]
         units[f"seg_{seg_name}_com_m"] = "m"
         units[f"seg_{seg_name}_rot"] = ""
-
-    model_cols = [col[n] for n in needed if n in col]
-    conf_tracked = conf[slot_rows][:, model_cols]
-    conf_tracked = conf_tracked[conf_tracked >= 0]
-    runs_missing = [b - a for a, b in _runs(~tracked)]
-    quality: dict[str, Any] = {
-        "missing_share": float(np.mean(~tracked)),
-        "low_confidence_share": float(np.mean(conf_tracked == 1)) if conf_tracked.size else 0.0,
-        "filled_share": float(np.mean(was_missing & ~gap)),
-        "gap_share": float(np.mean(gap)),
-        "longest_gap_s": float(max(runs_missing, default=0) / rate),
-        "duplicate_frames": int(len(t) - len(slot_rows)),
-    }
     info = {
         **kinect_lab.info,
         "segments": fitted.summary(),
-        "quality": quality,
+        "quality": g.quality,
         "com_parameters": {
             "rate_hz": rate,
             "cutoff_hz": cutoff_hz,
@@ -193,4 +225,4 @@ def compute_com(
             "min_confidence": min_confidence,
         },
     }
-    return TimeSeries(grid, data, units, list(kinect_lab.events), info)
+    return TimeSeries(g.time, data, units, list(kinect_lab.events), info), fitted

@@ -34,8 +34,25 @@ def fill_short_gaps(values: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.nd
     return flat.reshape(values.shape), still
 
 
+def zero_lag_design_hz(cutoff_hz: float, rate_hz: float, order: int = 2) -> float:
+    """Design cut-off (Hz) of a Butterworth of ``order`` that, run forward and back, is down
+    3 dB (amplitude 1/sqrt(2)) exactly at ``cutoff_hz`` (docs/model.md §11).
+
+    One pass has |H|² = 1 / (1 + (tan(pi f / fs) / tan(pi f_d / fs))^(2 order)) (bilinear
+    transform); two passes square |H|, so |H|² = 1/sqrt(2) at ``cutoff_hz`` needs
+    tan(pi f_d / fs) = tan(pi f_c / fs) / C with C = (sqrt(2) - 1)^(1 / (2 order)), Winter's
+    correction (C = 0.802 for the 2nd order: a 6 Hz cut-off is designed at 7.0 Hz at 30 Hz).
+    """
+    if not 0 < cutoff_hz < 0.5 * rate_hz:
+        raise ValueError(f"cutoff {cutoff_hz} Hz must be in (0, {0.5 * rate_hz}) Hz (Nyquist)")
+    c = (np.sqrt(2.0) - 1.0) ** (1.0 / (2 * order))
+    return float(rate_hz / np.pi * np.arctan(np.tan(np.pi * cutoff_hz / rate_hz) / c))
+
+
 def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = 2) -> np.ndarray:
-    """Zero-lag Butterworth low-pass (``filtfilt``, so the effective order is ``2 * order``).
+    """Zero-lag Butterworth low-pass: ``filtfilt`` of an ``order`` filter designed so that the
+    two-pass response is -3 dB at ``cutoff_hz`` (:func:`zero_lag_design_hz`); the effective
+    order is ``2 * order``.
 
     ``cutoff_hz <= 0`` returns the input unchanged. NaN samples are bridged by linear
     interpolation for filtering and put back as NaN afterwards, so a gap does not spread.
@@ -46,9 +63,7 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = 2
     values = np.asarray(values, dtype=float)
     if cutoff_hz <= 0:
         return values.copy()
-    if cutoff_hz >= 0.5 * rate_hz:
-        raise ValueError(f"cutoff {cutoff_hz} Hz must be below Nyquist ({0.5 * rate_hz} Hz)")
-    b, a = butter(order, cutoff_hz / (0.5 * rate_hz))
+    b, a = butter(order, zero_lag_design_hz(cutoff_hz, rate_hz, order) / (0.5 * rate_hz))
     flat = values.reshape(len(values), -1)
     out = np.full_like(flat, np.nan)
     pad = 3 * max(len(a), len(b))

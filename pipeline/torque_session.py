@@ -1,59 +1,50 @@
-"""Session-level inverse dynamics: per-leg ankle, knee and hip moments over every landing, the
-per-landing torque table and the per-condition comparison (docs/model.md §8).
+"""Session-level inverse dynamics: per-leg ankle, knee and hip moments over every landing and
+their landing-phase peaks (docs/model.md §8).
 
 Inputs per leg (``s`` = left / right), sagittal plane (lab x forward, y up; z dropped):
 
-- kinematics: HIP_s, KNEE_s, ANKLE_s and FOOT_s of the lab-frame filtered joints (the Kinect
-  FOOT joint, near the toes, is the torque core's ``toe``), linearly interpolated onto a 100 Hz
-  grid; the core low-passes them again with ``lowpass_hz`` before differentiating;
-- segments: thigh_s, shank_s, foot_s mass, CoM fraction along the proximal→distal joint line and
-  the transverse principal inertia (about the lateral axis, i.e. lab z) of the Hanavan model
-  (:meth:`pipeline.body.BodyModel.summary` layout: ``{name: {mass_kg, com_fraction,
-  inertia_kgm2 (axial, transverse, transverse)}}``);
-- vertical GRF: that foot's insole normal force;
-- horizontal GRF: the insoles measure no shear, so the total is the whole-body
-  ``F_x = m a_x`` (docs/model.md §8, paper eq. 19) with ``a_x`` the lab-frame CoM acceleration,
-  shared between the feet in proportion to their normal force (no share while the
-  total normal force is under ``min_force_N``);
+- kinematics: the UNFILTERED lab-frame joints on the Kinect grid with short gaps bridged
+  (:func:`pipeline.com.grid_joints`), HIP_s, KNEE_s, ANKLE_s and FOOT_s (the Kinect FOOT joint,
+  near the toes, is the torque core's ``toe``), put on a 100 Hz grid by cubic splines;
+- segments: thigh_s, shank_s, foot_s of the fitted Hanavan model (mass, CoM fraction along the
+  proximal→distal joint line, transverse inertia about the lateral axis);
+- vertical GRF: that foot's insole normal force, linearly resampled onto the grid;
+- horizontal GRF: the insoles measure no shear, so the total is the whole-body ``F_x = m a_x``
+  (docs/model.md §8) with ``a_x`` the second derivative of the Hanavan CoM of the filtered
+  joints, shared between the feet in proportion to their normal force (none while the total
+  normal force is under ``min_force_N``);
 - CoP: the insole's along-foot coordinate ``s`` (``{s}_cop`` column 0, normalised [-0.5, 0.5],
-  heel negative) is placed on the heel→toe axis
-  of the skeleton. The axis direction is FOOT_s − ANKLE_s in the horizontal plane (unit ``e``);
-  the heel is ``HEEL_SHARE`` (0.25, docs/model.md §1) of the insole length ``L`` behind the
-  ankle, so ``cop_x = ankle_x + (s + 0.5 - HEEL_SHARE) L e_x``, on the floor (y = 0). ``L`` from
-  :func:`pipeline.io.moticon.insole_outline_m`. The medio-lateral CoP coordinate only moves the
-  CoP across the foot and is neglected. Below ``min_force_N`` the CoP is put under the ankle.
-  Insole gaps of up to 0.05 s are bridged (:func:`pipeline.landings.bridge_insole_gaps`).
+  heel negative) placed on the heel→toe axis of the skeleton: ``cop_x = ankle_x + (s + 0.5 -
+  HEEL_SHARE) L e_x`` with ``e`` the horizontal FOOT_s − ANKLE_s direction and ``L`` the insole
+  length (:func:`pipeline.io.moticon.insole_outline_m`); under the ankle when the force is low.
 
-Filtering: every input is low-passed exactly once, with the com stage's cutoff
-(``info["com_parameters"]["cutoff_hz"]``, 6 Hz), the same for kinematics and forces (Bisseling &
-Hof 2006): the joints arrive filtered from the com stage and are interpolated onto the 100 Hz grid
-by cubic splines (smooth second derivatives); each foot's normal force and its moment about the
-origin (``cop_x F_y``) are low-passed here (the CoP is their ratio where the force is at least
-``min_force_N``); ``F_x = m a_x`` with ``a_x`` the second derivative of the spline through the
-filtered ``com_m`` (not the com stage's ``com_acc_mps2``, central differences at 30 Hz, which
-read landing decelerations low). The core is therefore called with ``lowpass_hz = 0``: filtering
-twice (once in the com stage, once in the core) would lower the landing-impact peaks. Both
-effects are sized in docs/validation.md "Inverse dynamics".
+Filtering (docs/model.md §8): every input is low-passed ONCE, all with the same cut-off
+``cutoff_hz`` (the -3 dB point of the zero-lag Butterworth, :func:`pipeline.filters.lowpass`):
+the joints on the 100 Hz grid (hence the CoM and ``F_x``), each foot's normal force and its
+moment about the origin (``cop_x F_y``; the CoP is their ratio). Kinematics and forces filtered
+differently give spurious moment peaks at impact (Bisseling & Hof 2006, Kristianslund et al.
+2012). ``cutoff_hz = 0`` filters nothing.
 
-Moments come from :func:`pipeline.torque.joint_moments_2d` (same code as ``jumplab torque2d``):
-the moment of the proximal on the distal segment, counter-clockwise seen from the subject's left
-positive, i.e. ankle dorsiflexor, knee extensor and hip flexor > 0. Like the paper (Fig. 13) the
-table reports extensor magnitudes: knee extensor = ``knee_Nm``, ankle extensor (plantarflexor) =
-``-ankle_Nm``. Peaks and impulses (∫ M dt) are taken over ``window_s`` (default 1.0 s) after
-touchdown, per leg and for the sum of both legs (``leg = "both"``).
+Moments come from :func:`pipeline.torque.joint_moments_2d` (the same code as ``jumplab
+torque2d``): the moment of the proximal on the distal segment, counter-clockwise positive in the
+x-y plane (seen from the subject's right, docs/torque_convention.md), i.e. ankle dorsiflexor,
+knee extensor and hip flexor > 0. Peaks are named extremes: the knee EXTENSOR moment
+``knee_Nm`` and the ankle PLANTARFLEXOR moment ``-ankle_Nm``, each the largest value over the
+landing phase (:data:`PHASES`): ``absorption``, touchdown to the lowest point of the CoM
+(:func:`absorption_end_s`), or ``window``, touchdown to ``window_s``. A peak on the phase's edge
+where the moment goes on rising beyond it is flagged (``*_at_edge``): the phase cut it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from pipeline.filters import lowpass
 from pipeline.landings import LandingSet, bridge_insole_gaps
-from pipeline.model.controllers import NO_CONTROL
 from pipeline.timeseries import TimeSeries
 from pipeline.torque import SegmentInertia, joint_moments_2d
 
@@ -62,20 +53,44 @@ HEEL_SHARE = 0.25
 GRID_RATE_HZ = 100.0
 WINDOW_START_S = -0.2
 WINDOW_STOP_S = 2.0
+PAD_S = 0.5
+"""Extra seconds on either side of each window, so the filter has room."""
+MIN_FORCE_N = 20.0
+"""Normal force (N) under which a foot carries no horizontal force and no CoP."""
+PHASES = ("absorption", "window")
+HORIZONTAL_FORCES = ("com_direction", "com_acceleration")
+"""How the horizontal GRF is estimated (docs/model.md §8): along the line from each foot's CoP
+on the floor to the whole-body CoM, ``F_x = F_y (x_com - x_cop) / y_com`` (no moment about the
+CoM; needs positions only), or ``F_x = m a_x`` from the CoM's second derivative (paper eq. 19)."""
+LOWEST_SEARCH_S = 1.0
+"""The lowest CoM point is looked for this long after touchdown (s) when the insoles give none."""
+EDGE_LOOK_S = 0.03
+"""A peak on the phase's edge is cut by it when the moment rises further within this (s)."""
 TORQUE_COLUMNS = [
     "subject",
     "session",
     "condition",
     "jump",
     "type",
+    "observed_stable",
+    "x0_m",
+    "vx0_mps",
+    "vy0_mps",
     "leg",
-    "peak_knee_Nm",
-    "peak_knee_time_s",
-    "peak_ankle_Nm",
-    "peak_ankle_time_s",
+    "cutoff_hz",
+    "phase",
+    "phase_end_s",
+    "peak_knee_extensor_Nm",
+    "peak_knee_extensor_time_s",
+    "peak_knee_at_edge",
+    "peak_ankle_plantarflexor_Nm",
+    "peak_ankle_plantarflexor_time_s",
+    "peak_ankle_at_edge",
     "knee_impulse_Nms",
     "ankle_impulse_Nms",
 ]
+_LANDING_CONTEXT = ("subject", "session", "condition", "jump", "type", "observed_stable")
+_STATE = ("x0_m", "vx0_mps", "vy0_mps")
 
 
 def leg_segments(segments: Mapping[str, Mapping], side: str) -> dict[str, SegmentInertia]:
@@ -97,7 +112,7 @@ def split_horizontal_force(
     fy_left_N: np.ndarray,
     fy_right_N: np.ndarray,
     *,
-    min_force_N: float = 20.0,
+    min_force_N: float = MIN_FORCE_N,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Share the whole-body horizontal GRF (N) between the feet in proportion to their normal
     force (N); both shares are 0 where the total normal force is under ``min_force_N``."""
@@ -118,7 +133,7 @@ def cop_x_m(
     force_N: np.ndarray,
     insole_length_m: float,
     *,
-    min_force_N: float = 20.0,
+    min_force_N: float = MIN_FORCE_N,
 ) -> np.ndarray:
     """Lab-frame CoP x (m) of one foot from its normalised along-foot insole CoP (module
     docstring); ankle/foot (n, 3) lab positions (m); under the ankle when the force is low."""
@@ -131,44 +146,29 @@ def cop_x_m(
     return np.where(loaded, x, ankle[:, 0])
 
 
-def landing_moments(
-    com_ts: TimeSeries,
+@dataclass(frozen=True)
+class LandingInputs:
+    """One landing's unfiltered inputs on the padded 100 Hz grid (s since touchdown)."""
+
+    time_s: np.ndarray
+    joints: dict[str, np.ndarray]  # all body-model joints, (n, 3) m, lab frame
+    force_N: dict[str, np.ndarray]  # per side, normal force >= 0 (NaN = missing)
+    cop_x_m: dict[str, np.ndarray]  # per side, lab-frame CoP x from the unfiltered inputs
+    info: dict
+    horizontal_N: dict[str, np.ndarray] | None = None  # per side, when measured (not estimated)
+
+
+def landing_inputs(
+    joints: TimeSeries,
     insoles: TimeSeries,
     landings: LandingSet,
     *,
-    segments: Mapping[str, Mapping],
-    mass_kg: float,
     insole_size: int,
-    pad_s: float = 0.5,
-    min_force_N: float = 20.0,
-) -> list[TimeSeries]:
-    """Per landing, per leg ankle/knee/hip moments (N·m, torque2d convention) and their inputs.
+) -> list[LandingInputs]:
+    """Per landing, the unfiltered inputs of :func:`landing_curve` (module docstring).
 
-    Parameters
-    ----------
-    com_ts
-        Com stage output: lab-frame filtered joints (m), ``com_m`` (m), Kinect clock (s),
-        uniform; ``info["com_parameters"]["cutoff_hz"]`` (the joints' low-pass, Hz).
-    insoles
-        ``{s}_force_N`` (N) and ``{s}_cop`` (normalised) on the Kinect clock.
-    landings
-        The landings stage output (touchdown times, window metadata).
-    segments
-        Hanavan segment parameters (:func:`leg_segments`).
-    mass_kg
-        Body mass (kg) for ``F_x = m a_x``.
-    insole_size
-        Moticon insole size (for the insole length).
-    pad_s
-        Extra seconds computed on either side of each window so the filter has room.
-    min_force_N
-        Normal force (N) under which a foot carries no horizontal force and no CoP.
-
-    Returns
-    -------
-    One TimeSeries per landing, time in seconds since touchdown on the landing window's 100 Hz
-    grid (-0.2 to 2.0 s), channels ``{s}_ankle_Nm, {s}_knee_Nm, {s}_hip_Nm, {s}_fx_N,
-    {s}_fy_N, {s}_cop_x_m`` for s in left/right; ``info`` copied from the landing window.
+    ``joints``: the lab-frame joints on the Kinect grid, gaps bridged, not filtered (s, m);
+    ``insoles``: ``{s}_force_N`` (N) and ``{s}_cop`` (normalised) on the Kinect clock.
     """
     from pipeline.io.moticon import insole_outline_m
 
@@ -176,68 +176,115 @@ def landing_moments(
     bridged = bridge_insole_gaps(
         insoles.select([f"{s}_{c}" for s in SIDES for c in ("force_N", "cop")])
     )
-    cutoff_hz = float(com_ts.info.get("com_parameters", {}).get("cutoff_hz", 0.0))
-    joint_names = [f"{j}_{S}" for j in ("HIP", "KNEE", "ANKLE", "FOOT") for S in ("LEFT", "RIGHT")]
-    n_pad = int(round(pad_s * GRID_RATE_HZ))
+    n_pad = int(round(PAD_S * GRID_RATE_HZ))
     n0 = int(round(-WINDOW_START_S * GRID_RATE_HZ))
     n1 = int(round(WINDOW_STOP_S * GRID_RATE_HZ))
     rel = np.arange(-n0 - n_pad, n1 + n_pad + 1) / GRID_RATE_HZ
-    keep = slice(n_pad, n_pad + n0 + n1 + 1)
     out = []
     for td, window in zip(landings.table["touchdown_s"], landings.windows, strict=True):
         grid = float(td) + rel
-        joints = spline_resampled(com_ts, joint_names, grid)
-        fx_total = mass_kg * spline_resampled(com_ts, ["com_m"], grid, derivative=2)["com_m"][:, 0]
+        pos = spline_resampled(joints, joints.channels, grid)
         frc = bridged.resampled(grid)
-        # the foot cannot pull; NaN stays NaN
-        raw_fy = {s: np.clip(frc[f"{s}_force_N"], 0.0, None) for s in SIDES}
-        fy = {s: lowpass(raw_fy[s], GRID_RATE_HZ, cutoff_hz) for s in SIDES}
-        fx = dict(
-            zip(
-                SIDES,
-                split_horizontal_force(fx_total, fy["left"], fy["right"], min_force_N=min_force_N),
-                strict=True,
-            )
-        )
-        data: dict[str, np.ndarray] = {}
-        for s in SIDES:
-            S = s.upper()
-            ankle, foot = joints[f"ANKLE_{S}"], joints[f"FOOT_{S}"]
-            cop_raw = cop_x_m(
-                ankle,
-                foot,
+        force = {s: np.clip(frc[f"{s}_force_N"], 0.0, None) for s in SIDES}
+        cop = {
+            s: cop_x_m(
+                pos[f"ANKLE_{s.upper()}"],
+                pos[f"FOOT_{s.upper()}"],
                 frc[f"{s}_cop"][:, 0],
-                raw_fy[s],
+                force[s],
                 insole_length,
-                min_force_N=min_force_N,
             )
-            # moment of the normal force about the origin, filtered like the force
-            moment = lowpass(cop_raw * raw_fy[s], GRID_RATE_HZ, cutoff_hz)
-            loaded = np.nan_to_num(fy[s]) >= min_force_N
-            cop_x = np.where(loaded, moment / np.where(loaded, fy[s], 1.0), ankle[:, 0])
-            fy_s = fy[s]
-            legs = {
-                "hip": joints[f"HIP_{S}"][:, :2],
-                "knee": joints[f"KNEE_{S}"][:, :2],
-                "ankle": ankle[:, :2],
-                "toe": foot[:, :2],
-            }
-            moments = joint_moments_2d(
-                grid,
-                legs,
-                np.column_stack([fx[s], fy_s]),
-                np.column_stack([cop_x, np.zeros_like(cop_x)]),
-                leg_segments(segments, s),
-                lowpass_hz=0.0,  # inputs are already low-passed once (module docstring)
-            )
-            for j in ("ankle", "knee", "hip"):
-                data[f"{s}_{j}_Nm"] = moments[f"{j}_Nm"].to_numpy()[keep]
-            data[f"{s}_fx_N"] = fx[s][keep]
-            data[f"{s}_fy_N"] = fy_s[keep]
-            data[f"{s}_cop_x_m"] = cop_x[keep]
-        units = {k: k.rsplit("_", 1)[1].replace("Nm", "N·m") for k in data}
-        out.append(TimeSeries(rel[keep], data, units, [], dict(window.info)))
+            for s in SIDES
+        }
+        out.append(LandingInputs(rel, pos, force, cop, dict(window.info)))
     return out
+
+
+def landing_curve(
+    inputs: LandingInputs,
+    body,
+    *,
+    mass_kg: float,
+    cutoff_hz: float,
+    horizontal_force: str,
+    min_force_N: float = MIN_FORCE_N,
+) -> TimeSeries:
+    """Per-leg ankle/knee/hip moments (N·m) of one landing, all inputs low-passed at
+    ``cutoff_hz`` (module docstring), on the window's grid (-0.2 to 2.0 s since touchdown).
+
+    ``body``: the fitted :class:`~pipeline.body.BodyModel` (segments and whole-body CoM);
+    ``horizontal_force``: one of :data:`HORIZONTAL_FORCES` (ignored when the inputs carry a
+    measured horizontal force). Channels ``{s}_ankle_Nm, {s}_knee_Nm, {s}_hip_Nm, {s}_fx_N,
+    {s}_fy_N, {s}_cop_x_m``; ``info``: the landing window's, plus ``cutoff_hz``.
+    """
+    t = inputs.time_s
+    joints = {name: lowpass(v, GRID_RATE_HZ, cutoff_hz) for name, v in inputs.joints.items()}
+    fy = {s: lowpass(inputs.force_N[s], GRID_RATE_HZ, cutoff_hz) for s in SIDES}
+    cop = {}
+    for s in SIDES:
+        # the moment of the normal force about the origin is filtered like the force
+        moment = lowpass(inputs.cop_x_m[s] * inputs.force_N[s], GRID_RATE_HZ, cutoff_hz)
+        loaded = np.nan_to_num(fy[s]) >= min_force_N
+        cop[s] = np.where(
+            loaded, moment / np.where(loaded, fy[s], 1.0), joints[f"ANKLE_{s.upper()}"][:, 0]
+        )
+    fx = _horizontal(
+        inputs, joints, fy, cop, body, mass_kg, cutoff_hz, horizontal_force, min_force_N
+    )
+    segments = body.summary()
+    keep = slice(int(round(PAD_S * GRID_RATE_HZ)), len(t) - int(round(PAD_S * GRID_RATE_HZ)))
+    data: dict[str, np.ndarray] = {}
+    for s in SIDES:
+        S = s.upper()
+        legs = {
+            "hip": joints[f"HIP_{S}"][:, :2],
+            "knee": joints[f"KNEE_{S}"][:, :2],
+            "ankle": joints[f"ANKLE_{S}"][:, :2],
+            "toe": joints[f"FOOT_{S}"][:, :2],
+        }
+        moments = joint_moments_2d(
+            t,
+            legs,
+            np.column_stack([fx[s], fy[s]]),
+            np.column_stack([cop[s], np.zeros_like(cop[s])]),
+            leg_segments(segments, s),
+            lowpass_hz=0.0,  # every input is low-passed above, once
+        )
+        for j in ("ankle", "knee", "hip"):
+            data[f"{s}_{j}_Nm"] = moments[f"{j}_Nm"].to_numpy()[keep]
+        data[f"{s}_fx_N"] = fx[s][keep]
+        data[f"{s}_fy_N"] = fy[s][keep]
+        data[f"{s}_cop_x_m"] = cop[s][keep]
+    units = {k: k.rsplit("_", 1)[1].replace("Nm", "N·m") for k in data}
+    return TimeSeries(t[keep], data, units, [], {**inputs.info, "cutoff_hz": cutoff_hz})
+
+
+def _horizontal(inputs, joints, fy, cop, body, mass_kg, cutoff_hz, how, min_force_N):
+    """Each foot's horizontal GRF (N) on the grid (:data:`HORIZONTAL_FORCES`)."""
+    from scipy.interpolate import CubicSpline
+
+    if inputs.horizontal_N is not None:
+        return {s: lowpass(inputs.horizontal_N[s], GRID_RATE_HZ, cutoff_hz) for s in SIDES}
+    if how not in HORIZONTAL_FORCES:
+        raise ValueError(f"horizontal_force must be one of {HORIZONTAL_FORCES}, not {how!r}")
+    com = body.com(joints)
+    if how == "com_direction":
+        out = {}
+        for s in SIDES:
+            loaded = np.nan_to_num(fy[s]) >= min_force_N
+            with np.errstate(invalid="ignore", divide="ignore"):
+                slope = (com[:, 0] - cop[s]) / com[:, 1]
+            out[s] = np.where(loaded, fy[s] * slope, 0.0)
+        return out
+    t = inputs.time_s
+    ok = np.isfinite(com[:, 0])
+    acc_x = np.full(len(t), np.nan)
+    if ok.sum() >= 4:
+        acc_x[ok] = CubicSpline(t[ok], com[ok, 0])(t[ok], 2)
+    left, right = split_horizontal_force(
+        mass_kg * acc_x, fy["left"], fy["right"], min_force_N=min_force_N
+    )
+    return {"left": left, "right": right}
 
 
 def spline_resampled(
@@ -265,21 +312,6 @@ def spline_resampled(
     return out
 
 
-def _peak(t: np.ndarray, m: np.ndarray) -> tuple[float, float]:
-    good = np.isfinite(m)
-    if not good.any():
-        return float("nan"), float("nan")
-    i = int(np.argmax(np.where(good, m, -np.inf)))
-    return float(m[i]), float(t[i])
-
-
-def _impulse(t: np.ndarray, m: np.ndarray) -> float:
-    good = np.isfinite(m)
-    if good.sum() < 2:
-        return float("nan")
-    return float(np.trapezoid(m[good], t[good]))
-
-
 def extensor_moments(curve: TimeSeries, leg: str) -> tuple[np.ndarray, np.ndarray]:
     """(knee extensor, ankle plantarflexor) moments (N·m) of ``leg`` (left/right/both)."""
     legs = SIDES if leg == "both" else (leg,)
@@ -288,116 +320,145 @@ def extensor_moments(curve: TimeSeries, leg: str) -> tuple[np.ndarray, np.ndarra
     return knee, ankle
 
 
+def absorption_end_s(window: TimeSeries) -> float:
+    """End of the absorption phase (s since touchdown): the lowest point of the CoM.
+
+    From the insole-rate landing (``info["insole_landing"]``, docs/model.md §14) when there is
+    one, else the lowest Kinect CoM height in the window's first ``LOWEST_SEARCH_S``; NaN when
+    neither exists.
+    """
+    landing = window.info.get("insole_landing")
+    if landing is not None and np.isfinite(landing.info.get("lowest_s", np.nan)):
+        return float(landing.info["lowest_s"])
+    if "com_rel_m" not in window:
+        return float("nan")
+    y = np.asarray(window["com_rel_m"], float)[:, 1]
+    inside = (window.time >= 0.0) & (window.time <= LOWEST_SEARCH_S) & np.isfinite(y)
+    if not inside.any():
+        return float("nan")
+    return float(window.time[inside][np.argmin(y[inside])])
+
+
+def phase_end_s(window: TimeSeries, phase: str, window_s: float) -> float:
+    """End (s since touchdown) of the landing phase over which peaks are taken."""
+    if phase not in PHASES:
+        raise ValueError(f"phase must be one of {PHASES}, not {phase!r}")
+    return absorption_end_s(window) if phase == "absorption" else float(window_s)
+
+
+def peak_in_phase(t: np.ndarray, m: np.ndarray, end_s: float) -> tuple[float, float, bool]:
+    """(peak, its time, cut by the phase) of ``m`` over 0 <= t <= ``end_s`` (module docstring)."""
+    inside = (t >= 0.0) & (t <= end_s) & np.isfinite(m)
+    if not inside.any():
+        return float("nan"), float("nan"), False
+    idx = np.flatnonzero(inside)
+    i = int(idx[np.argmax(m[idx])])
+    peak = float(m[i])
+    look = int(round(EDGE_LOOK_S * GRID_RATE_HZ))
+    if i == idx[-1]:
+        beyond = m[i + 1 : i + 1 + look]
+    elif i == idx[0]:
+        beyond = m[max(i - look, 0) : i]
+    else:
+        beyond = np.zeros(0)
+    cut = bool(np.any(np.nan_to_num(beyond, nan=-np.inf) > peak))
+    return peak, float(t[i]), cut
+
+
+def _impulse(t: np.ndarray, m: np.ndarray, end_s: float) -> float:
+    inside = (t >= 0.0) & (t <= end_s) & np.isfinite(m)
+    if inside.sum() < 2:
+        return float("nan")
+    return float(np.trapezoid(m[inside], t[inside]))
+
+
 def torques_table(
-    landings: LandingSet, curves: Sequence[TimeSeries], *, window_s: float
+    landings: LandingSet, curves: Sequence[TimeSeries], *, phase: str, window_s: float
 ) -> pd.DataFrame:
-    """Per landing and leg (left, right, both = sum of the legs): peak knee and ankle extensor
-    moments (N·m), their times since touchdown (s) and impulses (N·m·s) over ``window_s``."""
+    """Per landing and leg (left, right, both = sum of the legs): the landing's context and
+    touchdown state, and the peak knee extensor and ankle plantarflexor moments (N·m), their
+    times since touchdown (s), whether the phase cut them, and their impulses (N·m·s) over the
+    landing ``phase`` (:data:`PHASES`)."""
     rows = []
-    for (_, land), curve in zip(landings.table.iterrows(), curves, strict=True):
-        inside = (curve.time >= 0.0) & (curve.time <= window_s)
-        t = curve.time[inside]
+    for (_, land), window, curve in zip(
+        landings.table.iterrows(), landings.windows, curves, strict=True
+    ):
+        end = phase_end_s(window, phase, window_s)
         for leg in (*SIDES, "both"):
-            knee, ankle = (m[inside] for m in extensor_moments(curve, leg))
-            pk, tk = _peak(t, knee)
-            pa, ta = _peak(t, ankle)
+            knee, ankle = extensor_moments(curve, leg)
+            pk, tk, ck = peak_in_phase(curve.time, knee, end)
+            pa, ta, ca = peak_in_phase(curve.time, ankle, end)
             rows.append(
                 {
-                    "subject": land["subject"],
-                    "session": land["session"],
-                    "condition": land["condition"],
+                    **{c: land[c] for c in _LANDING_CONTEXT},
+                    **{c: land[c] for c in _STATE},
                     "jump": int(land["jump"]),
-                    "type": land["type"],
                     "leg": leg,
-                    "peak_knee_Nm": pk,
-                    "peak_knee_time_s": tk,
-                    "peak_ankle_Nm": pa,
-                    "peak_ankle_time_s": ta,
-                    "knee_impulse_Nms": _impulse(t, knee),
-                    "ankle_impulse_Nms": _impulse(t, ankle),
+                    "cutoff_hz": float(curve.info["cutoff_hz"]),
+                    "phase": phase,
+                    "phase_end_s": end,
+                    "peak_knee_extensor_Nm": pk,
+                    "peak_knee_extensor_time_s": tk,
+                    "peak_knee_at_edge": ck,
+                    "peak_ankle_plantarflexor_Nm": pa,
+                    "peak_ankle_plantarflexor_time_s": ta,
+                    "peak_ankle_at_edge": ca,
+                    "knee_impulse_Nms": _impulse(curve.time, knee, end),
+                    "ankle_impulse_Nms": _impulse(curve.time, ankle, end),
                 }
             )
     return pd.DataFrame(rows, columns=TORQUE_COLUMNS)
 
 
-def hedges_g(a: np.ndarray, b: np.ndarray) -> float:
-    """Hedges' g of ``b`` against ``a``: (mean_b - mean_a) / pooled SD, small-sample corrected
-    by J = 1 - 3 / (4 (n_a + n_b) - 9). NaN with fewer than 2 values in either group."""
-    na, nb = len(a), len(b)
-    if na < 2 or nb < 2:
-        return float("nan")
-    pooled = np.sqrt(((na - 1) * np.var(a, ddof=1) + (nb - 1) * np.var(b, ddof=1)) / (na + nb - 2))
-    if pooled == 0:
-        return float("nan")
-    return float((np.mean(b) - np.mean(a)) / pooled * (1.0 - 3.0 / (4.0 * (na + nb) - 9.0)))
-
-
-def compare_conditions(
-    torques: pd.DataFrame, *, reference: str = NO_CONTROL, jump_type: str | None = "forward"
+def sensitivity_table(
+    landings: LandingSet,
+    inputs: Sequence[LandingInputs],
+    body,
+    *,
+    mass_kg: float,
+    cutoffs_hz: Sequence[float],
+    phase: str,
+    window_s: float,
+    horizontal_force: str,
 ) -> pd.DataFrame:
-    """Peak moments per subject (and pooled, ``subject = "all"``) and condition: mean ± SD,
-    change against ``reference``, Welch's t-test (scipy) and Hedges' g.
-
-    ``legs = "each"`` pools the left and right rows (``n`` landing-leg pairs; the two legs of a
-    landing are not independent, so read its test as descriptive), ``legs = "both"`` uses the
-    sum of the legs (``n`` landings). Only jumps of ``jump_type`` (None = all) are compared.
-    Columns: ``subject, legs, condition, n``, then for q in peak_knee, peak_ankle:
-    ``{q}_mean_Nm, {q}_sd_Nm, {q}_change_pct, {q}_diff_Nm, {q}_welch_t, {q}_p, {q}_hedges_g``
-    (differences are condition minus reference; NaN on the reference rows).
-    """
-    from scipy.stats import ttest_ind
-
-    data = torques if jump_type is None else torques[torques["type"] == jump_type]
-    groups = [("each", data[data["leg"].isin(SIDES)]), ("both", data[data["leg"] == "both"])]
-    subjects = sorted(data["subject"].unique()) + ["all"]
-    conditions = sorted(data["condition"].unique(), key=lambda c: (c != reference, c))
+    """Per landing and cut-off: the both-legs peak knee extensor and ankle plantarflexor
+    moments (N·m) over the landing phase, computed again with every input low-passed at that
+    cut-off (0 = unfiltered)."""
     rows = []
-    for legs, frame in groups:
-        for subject in subjects:
-            sub = frame if subject == "all" else frame[frame["subject"] == subject]
-            ref = sub[sub["condition"] == reference]
-            for cond in conditions:
-                cur = sub[sub["condition"] == cond]
-                if cur.empty:
-                    continue
-                row = {"subject": subject, "legs": legs, "condition": cond, "n": len(cur)}
-                for q in ("peak_knee", "peak_ankle"):
-                    b = cur[f"{q}_Nm"].dropna().to_numpy()
-                    a = ref[f"{q}_Nm"].dropna().to_numpy()
-                    mean_b = float(np.mean(b)) if len(b) else float("nan")
-                    mean_a = float(np.mean(a)) if len(a) else float("nan")
-                    row[f"{q}_mean_Nm"] = mean_b
-                    row[f"{q}_sd_Nm"] = float(np.std(b, ddof=1)) if len(b) > 1 else float("nan")
-                    compared = cond != reference and len(a) >= 2 and len(b) >= 2
-                    row[f"{q}_change_pct"] = (
-                        100.0 * (mean_b - mean_a) / mean_a if compared else float("nan")
-                    )
-                    row[f"{q}_diff_Nm"] = mean_b - mean_a if compared else float("nan")
-                    if compared:
-                        test = ttest_ind(b, a, equal_var=False)
-                        row[f"{q}_welch_t"], row[f"{q}_p"] = (
-                            float(test.statistic),
-                            float(test.pvalue),
-                        )
-                    else:
-                        row[f"{q}_welch_t"] = row[f"{q}_p"] = float("nan")
-                    row[f"{q}_hedges_g"] = hedges_g(a, b) if compared else float("nan")
-                rows.append(row)
+    for (_, land), window, inp in zip(
+        landings.table.iterrows(), landings.windows, inputs, strict=True
+    ):
+        end = phase_end_s(window, phase, window_s)
+        for cutoff in cutoffs_hz:
+            curve = landing_curve(
+                inp,
+                body,
+                mass_kg=mass_kg,
+                cutoff_hz=float(cutoff),
+                horizontal_force=horizontal_force,
+            )
+            knee, ankle = extensor_moments(curve, "both")
+            rows.append(
+                {
+                    **{c: land[c] for c in _LANDING_CONTEXT},
+                    "jump": int(land["jump"]),
+                    "cutoff_hz": float(cutoff),
+                    "peak_knee_extensor_Nm": peak_in_phase(curve.time, knee, end)[0],
+                    "peak_ankle_plantarflexor_Nm": peak_in_phase(curve.time, ankle, end)[0],
+                }
+            )
     return pd.DataFrame(rows)
 
 
-def plot_torque_comparison(
-    curves: Sequence[TimeSeries], path: str | Path, *, stop_s: float = 1.0
-) -> Path:
-    """Mean ± SD knee and ankle extensor moments (both legs summed, N·m) against time since
-    touchdown, one curve per condition (paper Fig. 13); written with :func:`pipeline.figures.save`
-    (atomic, format from the suffix)."""
+def landing_moments_figure(curves: Sequence[TimeSeries], *, stop_s: float = 1.0):
+    """Mean ± SD knee extensor and ankle plantarflexor moments (both legs summed, N·m) against
+    time since touchdown, one curve per condition with its number of landings (paper Fig. 13)."""
     from pipeline import figures
     from pipeline.model.controllers import law_colour
 
     fig, axes = figures.new_figure(1, 2, sharex=True)
     conditions = {c.info.get("condition", "") for c in curves}
-    for cond in sorted(conditions, key=lambda c: (c != NO_CONTROL, c)):
+    for cond in sorted(conditions, key=lambda c: (c != "none", c)):
         mine = [c for c in curves if c.info.get("condition", "") == cond]
         t = mine[0].time
         show = t <= stop_s
@@ -414,4 +475,4 @@ def plot_torque_comparison(
     for ax, name in zip(axes[0], ("Knee extensor", "Ankle plantarflexor"), strict=True):
         figures.label(ax, "time since touchdown (s)", "moment (N·m)", f"{name}, both legs")
     axes[0, 0].legend(loc="upper right")
-    return figures.save(fig, path)
+    return fig

@@ -39,7 +39,7 @@ def _ballistic(duration_s=2.0, noise_m=0.0, seed=0):
 def test_rigid_flight_follows_the_parabola_and_accelerates_at_minus_g():
     body = BodyModel.for_subject(HEIGHT, MASS)
     t, joints, shift = _ballistic(noise_m=0.002)
-    out = compute_com(_stream(t, joints), body, **COM)
+    out, _ = compute_com(_stream(t, joints), body, **COM)
     np.testing.assert_allclose(out.time, t, atol=1e-9)
     truth = body.com(standing_pose(HEIGHT)) + shift
     inner = slice(6, -6)  # 0.2 s from the record's ends
@@ -67,7 +67,7 @@ def test_short_gaps_are_filled_and_long_gaps_flagged():
     joints = {k: np.where(body_lost[:, None], np.nan, v) for k, v in joints.items()}
     conf = np.where(body_lost[:, None], -1, 2) * np.ones((1, 32))
     stream = _stream(t[keep], {k: v[keep] for k, v in joints.items()}, conf[keep])
-    out = compute_com(stream, body, **{**COM, "cutoff_hz": 0.0})
+    out, _ = compute_com(stream, body, **{**COM, "cutoff_hz": 0.0})
     assert len(out) == len(t)  # the grid spans the record, missing frames included
     truth = body.com(standing_pose(HEIGHT)) + shift
     for a, b in ((20, 23), (70, 72)):
@@ -98,7 +98,7 @@ def test_confidence_none_is_missing_and_low_is_kept_by_default():
     conf[40:42, knee] = 0
     # LOW: the (correct) predicted position is kept
     conf[10:30, wrist] = 1
-    out = compute_com(_stream(t, pose, conf), body, **COM)
+    out, _ = compute_com(_stream(t, pose, conf), body, **COM)
     still = body.com(standing_pose(HEIGHT))[0]
     assert np.max(np.abs(out["com_m"] - still)) < 1e-9
     used = {"PELVIS", "NECK"}
@@ -106,7 +106,7 @@ def test_confidence_none_is_missing_and_low_is_kept_by_default():
         used.update((seg.proximal, seg.distal, *seg.lateral))
     assert out.info["quality"]["low_confidence_share"] == pytest.approx(20 / (90 * len(used)))
     # treating LOW as missing: a 20-frame (0.67 s) run becomes a flagged gap
-    strict = compute_com(_stream(t, pose, conf), body, **{**COM, "min_confidence": 2})
+    strict, _ = compute_com(_stream(t, pose, conf), body, **{**COM, "min_confidence": 2})
     assert strict["gap"][10:30].all() and not strict["gap"][:10].any()
 
 
@@ -127,7 +127,7 @@ def test_camera_stream_through_align_and_com_stands_at_56_percent_of_stature():
     cam = {k: camera.to_camera(v) + rng.normal(0, 0.004, v.shape) for k, v in pose.items()}
     stream = _stream(t, cam)
     lab = to_lab(stream, find_lab_frame(stream, **defaults("align")))
-    out = compute_com(lab, BodyModel.for_subject(HEIGHT, MASS), **COM)
+    out, _ = compute_com(lab, BodyModel.for_subject(HEIGHT, MASS), **COM)
     height = np.median(out["com_m"][:, 1]) / HEIGHT
     assert 0.55 <= height <= 0.57
     assert np.max(np.abs(np.median(out["com_m"][:, [0, 2]], axis=0))) < 0.01  # over the ankles

@@ -1,6 +1,7 @@
 """Gap filling, zero-lag low-pass and differentiation."""
 
 import numpy as np
+import pytest
 
 from pipeline.filters import derivative, fill_short_gaps, lowpass
 
@@ -37,3 +38,32 @@ def test_derivative_of_quadratic():
     rate = 30.0
     t = np.arange(60) / rate
     np.testing.assert_allclose(derivative(t**2, rate)[1:-1], 2 * t[1:-1], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("rate", "cutoff"), [(30.0, 6.0), (100.0, 6.0), (100.0, 15.0), (50.0, 20.0)]
+)
+def test_a_sine_at_the_cutoff_keeps_0707_of_its_amplitude(rate, cutoff):
+    """The stated cut-off is the -3 dB point of the two-pass filter (Winter's correction)."""
+    t = np.arange(0, 40, 1 / rate)
+    out = lowpass(np.sin(2 * np.pi * cutoff * t), rate, cutoff_hz=cutoff)
+    core = out[len(t) // 4 : -len(t) // 4]  # away from the ends' transients
+    amplitude = np.sqrt(2) * np.sqrt(np.mean(core**2))
+    assert amplitude == pytest.approx(1 / np.sqrt(2), abs=0.01)
+    # an uncorrected design (the two passes at the design cut-off) would keep only 0.5
+    from scipy.signal import butter, filtfilt
+
+    b, a = butter(2, cutoff / (0.5 * rate))
+    plain = filtfilt(b, a, np.sin(2 * np.pi * cutoff * t))[len(t) // 4 : -len(t) // 4]
+    assert np.sqrt(2 * np.mean(plain**2)) == pytest.approx(0.5, abs=0.01)
+
+
+def test_design_cutoff_closed_form():
+    from pipeline.filters import zero_lag_design_hz
+
+    c = (np.sqrt(2) - 1) ** 0.25
+    assert c == pytest.approx(0.802, abs=5e-4)  # Winter (2009) for a 2nd-order filter, 2 passes
+    # far below Nyquist the bilinear warping vanishes: f_design -> f_c / C
+    assert zero_lag_design_hz(1.0, 1000.0) == pytest.approx(1.0 / c, rel=1e-4)
+    with pytest.raises(ValueError):
+        zero_lag_design_hz(15.0, 30.0)

@@ -1,13 +1,12 @@
-"""Session inverse dynamics (docs/model.md §8): force sharing, CoP placement, statics through the
-session path, torque table and the per-condition comparison."""
+"""Session inverse dynamics (docs/model.md §8): force sharing, CoP placement, the horizontal
+force, statics through the session path, landing-phase peaks and the noise-free generator."""
 
 import numpy as np
-import pandas as pd
 import pytest
-from scipy.stats import t as student_t
 
 from pipeline.anthropometry import standing_pose
 from pipeline.body import BodyModel
+from pipeline.com import model_joints
 from pipeline.constants import GRAVITY_MPS2
 from pipeline.events import Jump
 from pipeline.io.moticon import insole_outline_m
@@ -17,12 +16,12 @@ from pipeline.stages import defaults
 from pipeline.timeseries import TimeSeries
 from pipeline.torque_session import (
     HEEL_SHARE,
-    compare_conditions,
+    absorption_end_s,
     cop_x_m,
-    extensor_moments,
-    hedges_g,
-    landing_moments,
-    plot_torque_comparison,
+    landing_curve,
+    landing_inputs,
+    landing_moments_figure,
+    peak_in_phase,
     split_horizontal_force,
     torques_table,
 )
@@ -102,19 +101,21 @@ def static_session(knee_deg=160.0, cop=(0.10, -0.05), duration_s=6.0):
     return body, joints, insoles, com_ts, landings
 
 
+def static_curve(cop, horizontal_force="com_acceleration"):
+    body, joints, insoles, com_ts, landings = static_session(cop=cop)
+    kinematics = TimeSeries(com_ts.time, {n: joints[n] for n in model_joints(body)})
+    (inputs,) = landing_inputs(kinematics, insoles, landings, insole_size=SIZE)
+    curve = landing_curve(
+        inputs, body, mass_kg=MASS, cutoff_hz=20.0, horizontal_force=horizontal_force
+    )
+    return body, joints, landings, curve
+
+
 def test_static_standing_moments_are_weight_times_lever_arm():
     cop = (0.10, -0.05)
-    body, joints, _, com_ts, landings = static_session(cop=cop)
-    curves = landing_moments(
-        com_ts,
-        static_session(cop=cop)[2],
-        landings,
-        segments=body.summary(),
-        mass_kg=MASS,
-        insole_size=SIZE,
-    )
-    (curve,) = curves
+    body, joints, landings, curve = static_curve(cop)
     assert len(curve) == 221 and curve.time[0] == pytest.approx(-0.2)
+    assert curve.info["cutoff_hz"] == 20.0
     length = insole_outline_m(SIZE)[1]
     weight = MASS * GRAVITY_MPS2
     g = GRAVITY_MPS2
@@ -142,162 +143,149 @@ def test_static_standing_moments_are_weight_times_lever_arm():
         np.testing.assert_allclose(curve[f"{side}_fx_N"], 0.0, atol=1e-9)
         np.testing.assert_allclose(curve[f"{side}_cop_x_m"], cop_x, atol=1e-12)
 
-    table = torques_table(landings, curves, window_s=1.0)
+    table = torques_table(landings, [curve], phase="window", window_s=1.0)
     assert list(table["leg"]) == ["left", "right", "both"]
     assert validate_table("torques", table) == []
     both = table.iloc[2]
     knee_sum = curve["left_knee_Nm"][0] + curve["right_knee_Nm"][0]
     ankle_sum = -(curve["left_ankle_Nm"][0] + curve["right_ankle_Nm"][0])
-    assert both["peak_knee_Nm"] == pytest.approx(knee_sum, abs=1e-6)
-    assert both["peak_ankle_Nm"] == pytest.approx(ankle_sum, abs=1e-6)
+    assert both["peak_knee_extensor_Nm"] == pytest.approx(knee_sum, abs=1e-6)
+    assert both["peak_ankle_plantarflexor_Nm"] == pytest.approx(ankle_sum, abs=1e-6)
     assert both["knee_impulse_Nms"] == pytest.approx(knee_sum * 1.0, abs=1e-5)
     assert both["ankle_impulse_Nms"] == pytest.approx(ankle_sum * 1.0, abs=1e-5)
-    # the CoP ahead of the ankles needs a plantarflexor (extensor) moment
-    assert (table["peak_ankle_Nm"] > 0).all()
+    assert not both["peak_knee_at_edge"]  # a constant moment is not cut by the window
+    # the CoP ahead of the ankles needs a plantarflexor moment
+    assert (table["peak_ankle_plantarflexor_Nm"] > 0).all()
 
 
-def test_hedges_g_closed_form():
-    # pooled SD 1, mean difference 2, J = 1 - 3 / (4 * 6 - 9) = 0.8
-    assert hedges_g(np.array([1.0, 2.0, 3.0]), np.array([3.0, 4.0, 5.0])) == pytest.approx(1.6)
-
-
-def test_compare_conditions_welch_and_effect_size():
-    rng = np.random.default_rng(11)
-    rows = []
-    for cond, knee_mean, n in (("none", 230.0, 12), ("buffer", 210.0, 9)):
-        for jump in range(1, n + 1):
-            for leg in ("left", "right", "both"):
-                scale = 2.0 if leg == "both" else 1.0
-                rows.append(
-                    {
-                        "subject": "S1",
-                        "session": f"forward_{cond}",
-                        "condition": cond,
-                        "jump": jump,
-                        "type": "forward",
-                        "leg": leg,
-                        "peak_knee_Nm": scale * rng.normal(knee_mean / 2, 8.0),
-                        "peak_ankle_Nm": scale * rng.normal(70.0, 5.0),
-                    }
-                )
-    rows.append({**rows[0], "type": "vertical", "peak_knee_Nm": 1e6})  # not compared
-    torques = pd.DataFrame(rows)
-    out = compare_conditions(torques)
-    row = out[
-        (out["subject"] == "all") & (out["legs"] == "both") & (out["condition"] == "buffer")
-    ].iloc[0]
-    fwd = torques[(torques["type"] == "forward") & (torques["leg"] == "both")]
-    a = fwd[fwd["condition"] == "none"]["peak_knee_Nm"].to_numpy()
-    b = fwd[fwd["condition"] == "buffer"]["peak_knee_Nm"].to_numpy()
-    welch = (b.mean() - a.mean()) / np.sqrt(a.var(ddof=1) / len(a) + b.var(ddof=1) / len(b))
-    assert row["n"] == 9
-    assert row["peak_knee_welch_t"] == pytest.approx(welch, rel=1e-10)
-    assert row["peak_knee_diff_Nm"] == pytest.approx(b.mean() - a.mean())
-    assert row["peak_knee_change_pct"] == pytest.approx(100 * (b.mean() / a.mean() - 1))
-    assert row["peak_knee_hedges_g"] == pytest.approx(hedges_g(a, b))
-    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
-    dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))  # Welch-Satterthwaite
-    assert row["peak_knee_p"] == pytest.approx(2 * student_t.sf(abs(welch), dof), rel=1e-8)
-    assert validate_table("torque_comparison", out) == []
-    each = out[
-        (out["subject"] == "all") & (out["legs"] == "each") & (out["condition"] == "none")
-    ].iloc[0]
-    assert each["n"] == 24 and np.isnan(each["peak_knee_welch_t"])
-
-
-def test_torque_figure_is_written(tmp_path):
-    body, _, insoles, com_ts, landings = static_session()
-    curves = landing_moments(
-        com_ts, insoles, landings, segments=body.summary(), mass_kg=MASS, insole_size=SIZE
-    )
-    path = plot_torque_comparison(curves * 2, tmp_path / "torques.png")
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
-# -- against the generator's noise-free session (docs/model.md §8) ----------------------------------
-def noise_free_moments(gen, touchdown_s, time_s):
-    """Summed (knee extensor, ankle plantarflexor) moments (N·m) of both legs from the
-    generator's noise-free joints, vertical GRF, CoP and CoM acceleration, through the torque
-    core with its 6 Hz low-pass, at ``time_s`` since touchdown (Kinect clock).
-
-    The GRF is split equally between the loaded feet: the generator puts both ankles at the same
-    x, so the sum over the legs does not depend on the split (its insoles split 48-52 %)."""
-    from scipy.interpolate import CubicSpline
-
-    from pipeline.io.channels import JOINT_NAMES
-    from pipeline.torque import joint_moments_2d
-    from pipeline.torque_session import leg_segments
-
-    pad = np.arange(-50, 0) / 100.0
-    rel = np.concatenate([pad + time_s[0], time_s, time_s[-1] - pad[::-1]])
-    grid = touchdown_s + rel
-    truth = gen.kinect_truth
-    t_frames = truth["time_kinect_s"]
-    joints = {
-        name: CubicSpline(t_frames, truth["joints_lab_m"][:, k], axis=0)(grid)
-        for k, name in enumerate(JOINT_NAMES)
-    }
-    timeline = gen.timeline
-    state = timeline.at(grid - gen.clocks.kinect_minus_session_s)
-    a_x = np.gradient(np.gradient(timeline.data["com_m"][:, 0], timeline.t_s), timeline.t_s)
-    fx = gen.subject.mass_kg * np.interp(
-        grid - gen.clocks.kinect_minus_session_s, timeline.t_s, a_x
-    )
-    loaded = {s: 1.0 - state[f"unload_{s}"] for s in ("left", "right")}
-    both = np.where(loaded["left"] + loaded["right"] > 0, loaded["left"] + loaded["right"], 1.0)
-    knee = ankle = 0.0
+def test_horizontal_force_from_the_com_direction_points_from_the_cop_at_the_com():
+    cop = (0.10, -0.05)
+    body, joints, _, curve = static_curve(cop, horizontal_force="com_direction")
+    com = body.com(joints)[0]
     for side in ("left", "right"):
-        S = side.upper()
-        share = loaded[side] / both
-        cop = joints[f"ANKLE_{S}"][:, 0] + state[f"cop_{side}_m"]
-        legs = {
-            j: joints[f"{J}_{S}"][:, :2]
-            for j, J in (("hip", "HIP"), ("knee", "KNEE"), ("ankle", "ANKLE"), ("toe", "FOOT"))
-        }
-        m = joint_moments_2d(
-            grid,
-            legs,
-            np.column_stack([fx * share, state["grf_N"] * share]),
-            np.column_stack([cop, np.zeros_like(cop)]),
-            leg_segments(gen.subject.body.summary(), side),
-            lowpass_hz=6.0,
-        )
-        knee = knee + m["knee_Nm"].to_numpy()
-        ankle = ankle - m["ankle_Nm"].to_numpy()
-    keep = slice(len(pad), len(pad) + len(time_s))
-    return knee[keep], ankle[keep]
+        slope = (com[0] - curve[f"{side}_cop_x_m"]) / com[1]
+        np.testing.assert_allclose(curve[f"{side}_fx_N"], curve[f"{side}_fy_N"] * slope, rtol=1e-9)
+    # a CoP behind the CoM pushes forward, one ahead of it brakes
+    assert (curve["right_fx_N"] > 0).all() == (curve["right_cop_x_m"][0] < com[0])
+
+
+def test_a_peak_cut_by_the_phase_is_flagged():
+    t = np.arange(0, 1.0, 0.01)
+    rising = t.copy()  # still rising at any end of the phase
+    assert peak_in_phase(t, rising, 0.5)[2]
+    bump = np.exp(-(((t - 0.3) / 0.05) ** 2))
+    peak, when, cut = peak_in_phase(t, bump, 0.5)
+    assert (peak, when, cut) == (pytest.approx(1.0), pytest.approx(0.3), False)
+    assert peak_in_phase(t, bump, 0.3)[2] is False  # the peak itself at the phase end
+    falling = 1.0 - t  # highest at touchdown, but higher still before it
+    assert peak_in_phase(t - 0.1, falling, 0.5)[2]
+
+
+def test_absorption_ends_at_the_lowest_com_point():
+    t = np.arange(-0.2, 2.0, 0.01)
+    y = 1.0 - 0.1 * np.sin(np.pi * np.clip(t, 0.0, 0.25) / 0.5)  # lowest at 0.25 s, then stays
+    y = np.where(t > 0.25, 0.9 + 0.05 * (t - 0.25), y)
+    window = TimeSeries(t, {"com_rel_m": np.column_stack([np.zeros_like(t), y])})
+    assert absorption_end_s(window) == pytest.approx(0.25, abs=0.006)
+    landing = TimeSeries(np.zeros(1), info={"lowest_s": 0.137})
+    with_force = TimeSeries(t, window.data, info={"insole_landing": landing})
+    assert absorption_end_s(with_force) == 0.137  # the insoles know it better
+
+
+def test_torque_figure_has_one_curve_per_condition():
+    _, _, _, curve = static_curve((0.1, -0.05))
+    other = TimeSeries(
+        curve.time, curve.data, curve.units, [], {**curve.info, "condition": "buffer"}
+    )
+    fig = landing_moments_figure([curve, curve, other])
+    labels = sorted(t.get_text() for t in fig.axes[0].get_legend().get_texts())
+    assert labels == ["buffer (n = 1)", "none (n = 2)"]
+
+
+# -- against the generator's noise-free landings (docs/model.md §8) --------------------------
+@pytest.fixture(scope="module")
+def generated():
+    from pipeline.synth.study import SessionSpec, generate_session
+
+    return generate_session(SessionSpec(1, 1, "forward_none", "forward", "none", 8, True), seed=3)
 
 
 @pytest.mark.slow
-def test_session_torques_match_the_noise_free_generator(tmp_path):
+def test_the_default_cutoff_keeps_noise_free_peaks_within_5_percent():
+    """Filtering is judged against the same noise-free landings unfiltered: the generator's
+    posed skeleton and true forces on the torque grid, through the pipeline's own moments;
+    20 landings of two subjects, with and without belt control."""
+    import pandas as pd
+
+    from pipeline.synth.landing_truth import noise_free_peaks
+    from pipeline.synth.study import SessionSpec, generate_session
+
+    default = defaults("torque")["cutoff_hz"]
+    gens = [
+        generate_session(SessionSpec(1, 1, "forward_none", "forward", "none", 10, True), seed=11),
+        generate_session(
+            SessionSpec(3, 2, "forward_buffer", "forward", "buffer", 10, True), seed=11
+        ),
+    ]
+    truth, filtered, old = (
+        pd.concat([noise_free_peaks(g, cutoff_hz=c) for g in gens], ignore_index=True)
+        for c in (0.0, default, 6.0)
+    )
+    for column in ("peak_knee_extensor_Nm", "peak_ankle_plantarflexor_Nm"):
+        big = truth[column] > 0.25 * truth[column].max()  # ratios of near-zero peaks mean nothing
+        error = (filtered[column] / truth[column] - 1)[big]
+        assert abs(error.mean()) < 0.05, (column, error.round(3).tolist())
+        assert error.abs().max() < 0.10, (column, error.round(3).tolist())
+        # the old 6 Hz low-pass cut them by about a fifth
+        assert (old[column] / truth[column] - 1)[big].mean() < -0.10
+
+
+def test_com_direction_matches_the_true_horizontal_force(generated):
+    """The generator's GRF meets the floor where the insoles see it, so the line from the CoP
+    to the CoM gives the true horizontal force (m a_x of the simulated CoM)."""
+    from dataclasses import replace
+
+    from pipeline.synth.landing_truth import noise_free_landings
+
+    for inputs, _ in noise_free_landings(generated):
+        kw = {"mass_kg": generated.subject.mass_kg, "cutoff_hz": 0.0}
+        true = landing_curve(
+            inputs, generated.subject.body, horizontal_force="com_acceleration", **kw
+        )
+        estimated = landing_curve(
+            replace(inputs, horizontal_N=None),
+            generated.subject.body,
+            horizontal_force="com_direction",
+            **kw,
+        )
+        contact = (true.time > 0.01) & (true.time < 0.4)
+        fx = sum(true[f"{s}_fx_N"] for s in ("left", "right"))[contact]
+        fx_est = sum(estimated[f"{s}_fx_N"] for s in ("left", "right"))[contact]
+        assert np.sqrt(np.mean((fx_est - fx) ** 2)) < 0.05 * np.abs(fx).max() + 5.0
+
+
+@pytest.mark.slow
+def test_session_torques_match_the_noise_free_generator(tmp_path, generated):
     import json
 
     from pipeline.runner import run_session
-    from pipeline.synth.study import SessionSpec, generate_session, write_session
+    from pipeline.synth.landing_truth import noise_free_peaks
+    from pipeline.synth.study import write_session
 
-    gen = generate_session(SessionSpec(1, 1, "forward_none", "forward", "none", 6, True), seed=3)
-    loaded = gen.insoles["left_force_N"] > 200.0
-    spread = np.nanstd(gen.insoles["left_cop"][loaded], axis=0)
-    # real exports (tests' Moticon fixtures) have the heel->toe CoP in column X
-    assert spread[0] > spread[1]
-    folder = write_session(tmp_path / "S1" / "forward_none", gen, mcap=False)
-    (tmp_path / "S1" / "subject.json").write_text(json.dumps(gen.subject.manifest()))
+    folder = write_session(tmp_path / "S1" / "forward_none", generated, mcap=False)
+    (tmp_path / "S1" / "subject.json").write_text(json.dumps(generated.subject.manifest()))
     result = run_session(folder, tmp_path / "out", until="torque")
     assert not result.error, result.error
-    landings, curves = result.result("landings").landings, result.result("torque").curves
-    assert len(curves) == 6
-    peak_knee, peak_ankle, rms_knee, rms_ankle = [], [], [], []
-    for td, curve in zip(landings.table["touchdown_s"], curves, strict=True):
-        first = (curve.time >= 0.0) & (curve.time <= 1.0)
-        knee, ankle = extensor_moments(curve, "both")
-        ref_knee, ref_ankle = noise_free_moments(gen, float(td), curve.time)
-        peak_knee.append(knee[first].max() - ref_knee[first].max())
-        peak_ankle.append(ankle[first].max() - ref_ankle[first].max())
-        rms_knee.append(np.sqrt(np.mean((knee - ref_knee)[first] ** 2)))
-        rms_ankle.append(np.sqrt(np.mean((ankle - ref_ankle)[first] ** 2)))
-    # Tolerance: Kinect noise (5-11 mm per joint) makes the CoM acceleration, hence F_x = m a_x,
-    # noisy by about +-100 N after the 6 Hz low-pass; at a knee ~0.45 m above the floor that is
-    # +-45 N·m on the summed knee moment. The ankle (5-10 cm above the floor) barely feels it.
-    assert np.median(np.abs(peak_knee)) < 40.0
-    assert np.median(np.abs(peak_ankle)) < 15.0
-    assert max(rms_knee) < 60.0 and max(rms_ankle) < 20.0
+    table = result.result("torque").table
+    both = table[table["leg"] == "both"].set_index("jump")
+    truth = noise_free_peaks(generated).set_index("jump")
+    assert set(both.index) == set(truth.index)
+    for column, bias, spread in (
+        ("peak_knee_extensor_Nm", 40.0, 60.0),
+        ("peak_ankle_plantarflexor_Nm", 20.0, 30.0),
+    ):
+        error = both[column] - truth.loc[both.index, column]
+        # Kinect joint noise (5-11 mm) on the knee's and the CoP's lever arms at ~2 kN is
+        # ±25 N·m on the summed knee peak, ±10 N·m at the ankle (docs/validation.md)
+        assert abs(error.median()) < bias, (column, error.round(1).tolist())
+        assert error.abs().max() < spread + bias, (column, error.round(1).tolist())

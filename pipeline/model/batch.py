@@ -61,6 +61,7 @@ class _Constants(NamedTuple):
     k1_con: float
     k2_con: float
     damping_ratio: float
+    descent_damping_ratio: float
     heel_m: float
     toe_m: float
     collapse_r_m: float
@@ -118,7 +119,7 @@ def _stiffness(r, k1, k2, C):
 
 @numba.njit(inline="always")
 def _accel(law_id, gains, C, t, x, y, vx, vy, vt, ascent, damping, r0):
-    """(x'', y'', a_t) in the belt frame, docs/model.md §1, §3–5 (damping = 0 in descent)."""
+    """(x'', y'', a_t) in the belt frame, docs/model.md §1, §3–5 (``damping`` of the phase)."""
     r2 = x * x + y * y
     r = math.sqrt(r2)
     inv_r = 1.0 / r
@@ -182,6 +183,14 @@ def _ascent_damping(r0, r_low, C):
     return 2.0 * C.damping_ratio * math.sqrt(0.5 * (k_td + k_low) * C.mass_kg)
 
 
+@numba.njit(inline="always")
+def _descent_damping(r0, C):
+    """D_d = 2 ζ_d sqrt(k_td m), k_td the eccentric k at touchdown (docs/model.md §3)."""
+    return (
+        2.0 * C.descent_damping_ratio * math.sqrt(_stiffness(r0, C.k1_ecc, C.k2_ecc, C) * C.mass_kg)
+    )
+
+
 _BLOCK = 64  # trajectories stepped together (SIMD lanes over a small, cache-resident block)
 
 
@@ -218,6 +227,7 @@ def _make_kernel(fingerprint: str):
                 code[lo + j] = -1
                 t_low[lo + j] = np.nan
                 t_end[lo + j] = n_steps * dt
+                DAMP[j] = _descent_damping(R0[j], C)
                 if ASC[j]:
                     DAMP[j] = _ascent_damping(R0[j], R0[j], C)
                     t_low[lo + j] = 0.0
@@ -262,7 +272,7 @@ def _make_kernel(fingerprint: str):
                             S[4, j],
                             h1,
                             False,
-                            0.0,
+                            DAMP[j],
                             R0[j],
                         )
                         ASC[j] = True
@@ -355,6 +365,7 @@ def _constants(params: ModelParams) -> _Constants:
         k1_con=params.k1_con_N_per_m,
         k2_con=params.k2_con_Nm_per_rad,
         damping_ratio=params.damping_ratio,
+        descent_damping_ratio=params.descent_damping_ratio,
         heel_m=params.foot_heel_m,
         toe_m=params.foot_toe_m,
         collapse_r_m=params.collapse_radius_m,

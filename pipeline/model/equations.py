@@ -77,9 +77,11 @@ def stiffness_at_radius(r_m, params, phase):
     return leg_stiffness(alpha, k1, k2, params.segment_length_m)
 
 
-def ascent_damping(k_bar_N_per_m, mass_kg, damping_ratio=1.0):
-    """Ascent damping D = 2 ζ sqrt(k_bar m) (N·s/m), docs/model.md §3 (ζ = 1 in the paper)."""
-    return 2 * damping_ratio * np.sqrt(k_bar_N_per_m * mass_kg)
+def leg_damping(stiffness_N_per_m, mass_kg, damping_ratio):
+    """Leg damping D = 2 ζ sqrt(k m) (N·s/m), docs/model.md §3: in ascent with k = k_bar and
+    ζ = ``damping_ratio`` (1 in the paper), in descent with k at touchdown and ζ =
+    ``descent_damping_ratio`` (0 in the paper)."""
+    return 2 * damping_ratio * np.sqrt(stiffness_N_per_m * mass_kg)
 
 
 def ground_reaction_force(r_m, r_dot_mps, rest_length_m, stiffness_N_per_m, damping_Ns_per_m):

@@ -80,6 +80,10 @@ class ModelParams:
     damping_ratio
         Ascent damping D = 2 · damping_ratio · sqrt(k_bar m) (docs/model.md §3 uses 1, critical
         damping); 0 switches damping off (energy checks).
+    descent_damping_ratio
+        Descent damping D_d = 2 · descent_damping_ratio · sqrt(k_td m), k_td the eccentric
+        stiffness at touchdown (docs/model.md §3: 0 in the paper's model; the virtual human
+        uses it to respond to belt control, :func:`pipeline.synth.trial.landing_params`).
     """
 
     mass_kg: float
@@ -100,6 +104,7 @@ class ModelParams:
     settle_speed_mps: float = 0.05
     min_knee_angle_deg: float = 60.0
     damping_ratio: float = 1.0
+    descent_damping_ratio: float = 0.0
 
     def __post_init__(self) -> None:
         for fld in fields(self):

@@ -78,13 +78,17 @@ class _Forces:
         self.r0 = r0
         self.k_bar = math.nan  # set at the lowest point
         self.damping = 0.0
+        k_td = eq.stiffness_at_radius(r0, params, eq.DESCENT)
+        self.descent_damping = float(
+            eq.leg_damping(k_td, params.mass_kg, params.descent_damping_ratio)
+        )
 
     def enter_ascent(self, r_lowest: float) -> None:
         """Fix k_bar and D at the lowest point (docs/model.md §3)."""
         k_td = eq.stiffness_at_radius(self.r0, self.p, eq.DESCENT)
         k_low = eq.stiffness_at_radius(r_lowest, self.p, eq.DESCENT)
         self.k_bar = 0.5 * (k_td + k_low)
-        self.damping = float(eq.ascent_damping(self.k_bar, self.p.mass_kg, self.p.damping_ratio))
+        self.damping = float(eq.leg_damping(self.k_bar, self.p.mass_kg, self.p.damping_ratio))
 
     def evaluate(self, t: float, y: np.ndarray, phase: int) -> tuple[float, float, float, float]:
         """(F_R, u, a_t, u*) at time t since touchdown for state y = (r, theta, r', theta', v_t)."""
@@ -96,7 +100,7 @@ class _Forces:
         else:
             u = float(self.cop_law(t, u_star))
         k = eq.stiffness_at_radius(r, self.p, phase)
-        damping = self.damping if phase == eq.ASCENT else 0.0
+        damping = self.damping if phase == eq.ASCENT else self.descent_damping
         grf = float(eq.ground_reaction_force(r, r_dot, self.r0, k, damping))
         a_t = float(self.law(t, LandingState(x, yy, vx, vy, v_t), grf, u_star, self.gains))
         return grf, u, a_t, u_star

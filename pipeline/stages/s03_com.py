@@ -11,6 +11,7 @@ from pipeline.engine.declare import Param
 from pipeline.stages.common import write_json
 
 if TYPE_CHECKING:
+    from pipeline.body import BodyModel
     from pipeline.timeseries import TimeSeries
 
 TITLE = "Hanavan centre of mass"
@@ -24,10 +25,12 @@ PARAMS = {
 
 @dataclass(frozen=True)
 class ComResult:
-    """Lab-frame joints, segment and whole-body CoM (``com_m``, m) on the Kinect clock; the
-    body model's segments in ``series.info["segments"]``."""
+    """Lab-frame filtered joints, segment and whole-body CoM (``com_m``, m) on the Kinect
+    clock (the segments' parameters in ``series.info["segments"]``), and the body model fitted
+    to the skeleton."""
 
     series: TimeSeries
+    body: BodyModel
 
 
 RESULT = ComResult
@@ -57,7 +60,7 @@ def run(inputs: dict, params: dict, out: Path) -> ComResult:
         circumferences_m=s.circumferences_m or None,
         foot_length_m=s.foot_length_m,
     ).fitted_to({name: lab[name] for name in lab.info["joint_names"]})
-    com = compute_com(
+    com, fitted = compute_com(
         lab,
         body,
         cutoff_hz=params["cutoff_hz"],
@@ -77,5 +80,5 @@ def run(inputs: dict, params: dict, out: Path) -> ComResult:
             }
         ),
     )
-    write_json(out / "body.json", {"quality": com.info.get("quality"), **body.summary()})
-    return ComResult(com)
+    write_json(out / "body.json", {"quality": com.info.get("quality"), **fitted.summary()})
+    return ComResult(com, fitted)

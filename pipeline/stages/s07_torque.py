@@ -1,4 +1,5 @@
-"""Per-leg ankle, knee and hip moments over each landing (Hof 1992, docs/model.md §8)."""
+"""Per-leg ankle, knee and hip moments over each landing and their landing-phase peaks
+(Hof 1992, docs/model.md §8)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from pipeline.engine.declare import Param, StageSkipped
-from pipeline.stages.common import Figure
+from pipeline.stages.common import Figure, save_figure
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -15,20 +16,32 @@ if TYPE_CHECKING:
     from pipeline.timeseries import TimeSeries
 
 TITLE = "Knee and ankle torques"
-NEEDS = ("ingest", "com", "sync", "landings")
-PARAMS = {"window_s": Param(1.0, "window after touchdown for peaks and impulses (s)")}
-CAPTION = (
-    "Knee and ankle extensor moments after touchdown, both legs summed, mean ± SD by "
-    "condition (paper Fig. 13)."
-)
+NEEDS = ("ingest", "align", "com", "sync", "landings")
+PARAMS = {
+    "cutoff_hz": Param(
+        20.0, "low-pass of kinematics and forces alike (-3 dB, Hz; docs/validation.md)"
+    ),
+    "horizontal_force": Param(
+        "com_direction",
+        "horizontal GRF: 'com_direction' (from the CoP through the CoM) or 'com_acceleration' (m a_x)",
+    ),
+    "phase": Param("absorption", "peaks over 'absorption' (touchdown to lowest CoM) or 'window'"),
+    "window_s": Param(1.0, "with phase = 'window': peaks from touchdown to this time (s)"),
+    "sensitivity_hz": Param(
+        [6.0, 10.0, 15.0, 20.0, 0.0], "cut-offs of the sensitivity table (Hz; 0 = unfiltered)"
+    ),
+}
 
 
 @dataclass(frozen=True)
 class TorqueResult:
-    """Moment curves per landing (N·m, time since touchdown), the peaks table, the figure."""
+    """Moment curves per landing (N·m, time since touchdown) at ``cutoff_hz``, the peaks table,
+    the peaks at every cut-off of the sensitivity table, and the figure."""
 
     curves: list[TimeSeries]
     table: pd.DataFrame
+    sensitivity: pd.DataFrame
+    cutoff_hz: float
     figures: tuple[Figure, ...]
 
 
@@ -36,24 +49,66 @@ RESULT = TorqueResult
 
 
 def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
+    from pipeline.com import grid_joints, model_joints
     from pipeline.io.atomic import write_csv
-    from pipeline.torque_session import landing_moments, plot_torque_comparison, torques_table
+    from pipeline.timeseries import TimeSeries
+    from pipeline.torque_session import (
+        PHASES,
+        landing_curve,
+        landing_inputs,
+        landing_moments_figure,
+        sensitivity_table,
+        torques_table,
+    )
 
     session, landings = inputs["ingest"].session, inputs["landings"].landings
     if not len(landings.table):
         raise StageSkipped("no landings in this session")
-    insoles = inputs["sync"].insoles
-    com = inputs["com"].series
-    size = session.subject.insole_size or session.insoles.info.get("insole_size")
-    curves = landing_moments(
-        com,
-        insoles,
-        landings,
-        segments=com.info["segments"],
-        mass_kg=session.subject.mass_kg,
-        insole_size=size,
+    if params["phase"] not in PHASES:
+        from pipeline.errors import JumplabError
+
+        raise JumplabError(
+            f"phase = {params['phase']!r}: expected one of {', '.join(PHASES)}",
+            where="[parameters.torque]",
+        )
+    com, body = inputs["com"].series, inputs["com"].body
+    gap_params = com.info["com_parameters"]
+    raw = grid_joints(
+        inputs["align"].kinect_lab,
+        model_joints(body),
+        rate_hz=gap_params["rate_hz"],
+        max_gap_s=gap_params["max_gap_s"],
+        min_confidence=gap_params["min_confidence"],
     )
-    table = torques_table(landings, curves, window_s=params["window_s"])
+    joints = TimeSeries(raw.time, {name: raw.joints[name] for name in model_joints(body)})
+    size = session.subject.insole_size or session.insoles.info.get("insole_size")
+    prepared = landing_inputs(joints, inputs["sync"].insoles, landings, insole_size=size)
+    mass = session.subject.mass_kg
+    cutoff = params["cutoff_hz"]
+    how = params["horizontal_force"]
+    curves = [
+        landing_curve(p, body, mass_kg=mass, cutoff_hz=cutoff, horizontal_force=how)
+        for p in prepared
+    ]
+    phase = {"phase": params["phase"], "window_s": params["window_s"]}
+    table = torques_table(landings, curves, **phase)
+    sensitivity = sensitivity_table(
+        landings,
+        prepared,
+        body,
+        mass_kg=mass,
+        cutoffs_hz=params["sensitivity_hz"],
+        horizontal_force=how,
+        **phase,
+    )
     write_csv(out / "torques.csv", table)
-    plot_torque_comparison(curves, out / "torques.png")
-    return TorqueResult(curves, table, (Figure("torques.png", CAPTION),))
+    write_csv(out / "torque_sensitivity.csv", sensitivity)
+    figure = save_figure(
+        landing_moments_figure(curves),
+        out,
+        "torques.png",
+        f"Knee extensor and ankle plantarflexor moments after touchdown, both legs summed, "
+        f"mean ± SD by condition; kinematics and forces low-passed at {cutoff:g} Hz "
+        "(paper Fig. 13).",
+    )
+    return TorqueResult(curves, table, sensitivity, cutoff, (figure,))

@@ -13,7 +13,27 @@ TABLES = (  # (stage, result attribute, title, caption)
     ("stiffness", "table", "Table 1: leg stiffness", "k1 (N/m), k2 (N·m/rad), R²."),
     ("classify", "metrics", "Classification", "Predicted vs observed labels."),
     ("control", "settling", "Settling time", "Mean |vx| below 0.05 m/s, per condition."),
-    ("torques", "comparison", "Torque peaks by condition", "Welch t, Hedges g."),
+    (
+        "torques",
+        "comparison",
+        "Control effects on peak moments",
+        "Effect of each law on the absorption-phase peak knee extensor and ankle plantarflexor "
+        "moments against no control, adjusted for the touchdown state, subject as a random "
+        "effect (method column); percentages of the uncontrolled peak at the mean state.",
+    ),
+    (
+        "torques",
+        "exclusions",
+        "Landings compared and left out",
+        "Forward landings per condition: compared, or left out and why.",
+    ),
+    (
+        "torques",
+        "sensitivity",
+        "Peak moments against the low-pass cut-off",
+        "Mean peaks of the compared landings with kinematics and forces low-passed at each "
+        "cut-off (0 Hz: unfiltered).",
+    ),
 )
 
 

@@ -5,9 +5,10 @@ Paper protocol (docs/model.md §9): per subject 20 vertical jumps (stiffness) an
 
 - vertical jumps: x0 ~ N(0.03, 0.01) m (the standing CoM offset), vx0 ~ N(0, 0.03) m/s, the feet
   landing within about 1 cm of where they took off;
-- forward jumps: vx0 ~ U(0.2, 1.2) m/s; for each vx0 the model's stable band of x0
-  ``[lower(vx0), upper(vx0)]`` (the stable domain of the subject's nominal ModelParams under the
-  session's control law, :func:`pipeline.model.domain.stable_domain`) is stretched:
+- forward jumps, one plan per subject shared by every condition (:func:`forward_plan`):
+  vx0 ~ U(0.2, 1.2) m/s; for each vx0 the model's stable band of x0
+  ``[lower(vx0), upper(vx0)]`` (the stable domain of the subject's nominal ModelParams without
+  control, :func:`pipeline.model.domain.stable_domain`) is stretched:
   ``x0 = lower + s (upper - lower)`` with ``s ~ U(-0.16, 1.16)``, so about a fifth of the
   landings fall outside the model's domain; the virtual human's CoP is held at the heel for the
   first tens of ms and is noisy (:func:`pipeline.synth.trial.human_cop_law`), so its outcome and
@@ -53,6 +54,27 @@ def domain_band(params, controller: str) -> tuple[np.ndarray, np.ndarray, np.nda
         np.asarray(b["lower_x0_m"], float),
         np.asarray(b["upper_x0_m"], float),
     )
+
+
+PLAN_STREAM = 1_000_003
+"""Seed-sequence entry of a subject's shared forward-jump plan (sessions use their index)."""
+
+
+def forward_plan(subject, condition: str, n: int, seed: int) -> list[JumpPlan]:
+    """The first ``n`` jumps of the subject's one forward-jump plan, flown under ``condition``.
+
+    Every condition's session lands the same planned jumps (same touchdown state, CoP law and
+    recovery), drawn once per subject and seed from the model's uncontrolled stable band, so
+    that conditions differ only by the control (and the subject's response to it).
+    """
+    from dataclasses import replace
+
+    from pipeline.model.controllers import NO_CONTROL
+
+    rng = np.random.default_rng([seed, subject.number, PLAN_STREAM])
+    band = domain_band(subject.params, NO_CONTROL)
+    plans = plan_jumps(subject, "forward", NO_CONTROL, n, rng, band)
+    return [replace(p, condition=condition) for p in plans]
 
 
 def plan_jumps(

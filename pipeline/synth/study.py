@@ -37,12 +37,16 @@ from pipeline.io.atomic import write_csv, write_text
 from pipeline.model.controllers import NO_CONTROL
 
 STUDY_DATE = "2026-05-04"
+DEFAULT_BELT_RESPONSE = 1.0
+"""R of the virtual human's response to belt control (:func:`pipeline.synth.trial.landing_params`)."""
 TRUTH_COLUMNS = (
     "jump", "type", "condition", "takeoff_kinect_s", "touchdown_kinect_s", "takeoff_insole_s",
     "touchdown_insole_s", "flight_s", "jump_height_m", "x0_m", "vx0_mps", "vy0_mps", "r0_m",
     "y0_m", "observed_stable", "model_stable", "outcome", "step_foot", "arms_moved",
-    "recovery_onset_s",
+    "recovery_onset_s", "peak_knee_extensor_Nm", "peak_ankle_plantarflexor_Nm",
 )  # fmt: skip
+"""Per jump; the two peaks are the noise-free, unfiltered landing-phase moments
+(:func:`pipeline.synth.landing_truth.noise_free_peaks`)."""
 
 
 @dataclass(frozen=True)
@@ -56,10 +60,15 @@ class SessionSpec:
     condition: str
     n_jumps: int
     imu: bool
+    belt_response: float = DEFAULT_BELT_RESPONSE
 
 
 def session_specs(
-    subject: int, vertical: int, forward: int, conditions: list[str]
+    subject: int,
+    vertical: int,
+    forward: int,
+    conditions: list[str],
+    belt_response: float = DEFAULT_BELT_RESPONSE,
 ) -> list[SessionSpec]:
     """The sessions of one subject (module docstring)."""
     specs = []
@@ -70,7 +79,11 @@ def session_specs(
         n = forward // k + (1 if i < forward % k else 0)
         if n > 0:
             imu = i < k - 1 or k == 1
-            specs.append(SessionSpec(subject, i + 1, f"forward_{cond}", "forward", cond, n, imu))
+            specs.append(
+                SessionSpec(
+                    subject, i + 1, f"forward_{cond}", "forward", cond, n, imu, belt_response
+                )
+            )
     return specs
 
 
@@ -99,15 +112,18 @@ def generate_session(
     """Simulate one session (all streams and truth in memory; nothing written)."""
     from pipeline.synth.devices import draw_camera, draw_clocks, kinect_frames, treadmill_series
     from pipeline.synth.insoles import insole_series, session_start
-    from pipeline.synth.protocol import domain_band, plan_jumps
+    from pipeline.synth.landing_truth import noise_free_peaks
+    from pipeline.synth.protocol import forward_plan, plan_jumps
     from pipeline.synth.subject import VirtualSubject
     from pipeline.synth.trial import build_timeline
 
     subj = subject or VirtualSubject.from_table1(spec.subject)
     rng = np.random.default_rng([seed, spec.subject, spec.index])
-    band = domain_band(subj.params, spec.condition) if spec.kind == "forward" else None
-    plans = plan_jumps(subj, spec.kind, spec.condition, spec.n_jumps, rng, band)
-    timeline = build_timeline(subj, plans, rng)
+    if spec.kind == "forward":
+        plans = forward_plan(subj, spec.condition, spec.n_jumps, seed)
+    else:
+        plans = plan_jumps(subj, spec.kind, spec.condition, spec.n_jumps, rng)
+    timeline = build_timeline(subj, plans, rng, belt_response=spec.belt_response)
     clocks = draw_clocks(float(timeline.t_s[-1]), rng)
     camera, camera_params = draw_camera(rng)
     frames, ktruth = kinect_frames(subj, timeline, clocks, camera, rng, imu=spec.imu)
@@ -125,10 +141,14 @@ def generate_session(
     treadmill = treadmill_series(timeline, clocks, rng)
     table = _jumps_table(subj, spec, timeline, clocks)
     truth = _session_truth(subj, spec, clocks, camera, camera_params, ktruth, itruth, seed)
-    return GeneratedSession(
+    gen = GeneratedSession(
         spec, subj, timeline, frames, ktruth, insoles, itruth, treadmill, clocks, camera,
         camera_params, table, truth,
     )  # fmt: skip
+    peaks = noise_free_peaks(gen)
+    for column in ("peak_knee_extensor_Nm", "peak_ankle_plantarflexor_Nm"):
+        table[column] = peaks[column].to_numpy()
+    return gen
 
 
 def _jumps_table(subject, spec: SessionSpec, timeline, clocks):
@@ -172,6 +192,8 @@ def _jumps_table(subject, spec: SessionSpec, timeline, clocks):
                 "step_foot": j.step_foot,
                 "arms_moved": int(j.arms_moved),
                 "recovery_onset_s": j.onset_s,
+                "peak_knee_extensor_Nm": np.nan,  # filled by generate_session
+                "peak_ankle_plantarflexor_Nm": np.nan,
             }
         )
     return pd.DataFrame(rows, columns=list(TRUTH_COLUMNS))
@@ -183,6 +205,7 @@ def _session_truth(subject, spec, clocks, camera, camera_params, ktruth, itruth,
         "session": spec.name,
         "condition": spec.condition,
         "seed": seed,
+        "belt_response": spec.belt_response,
         "clock": {
             "insole_to_kinect_offset_s": clocks.insole_offset_s,
             "insole_drift": clocks.insole_drift,
@@ -292,9 +315,16 @@ def write_study(
     kinect_gzip: bool = True,
     mcap: bool = True,
     insole_rate_hz: float = 50.0,
+    belt_response: float = DEFAULT_BELT_RESPONSE,
     progress=None,
 ) -> Path:
-    """Generate and write a whole study (module docstring); returns the ``study.toml`` path."""
+    """Generate and write a whole study (module docstring); returns the ``study.toml`` path.
+
+    Each subject's ``truth/torque_effect.csv`` is the effect of each control law planted in its
+    noise-free forward landings (:func:`pipeline.synth.landing_truth.planted_effect`)."""
+    import pandas as pd
+
+    from pipeline.synth.landing_truth import planted_effect
     from pipeline.synth.subject import VirtualSubject
 
     out = Path(out)
@@ -303,13 +333,18 @@ def write_study(
         subj = VirtualSubject.from_table1(number)
         write_text(out / subj.id / "subject.json", _dumps(subj.manifest()))
         write_text(out / subj.id / "truth" / "subject.json", _dumps(subj.truth()))
-        names = []
-        for spec in session_specs(number, vertical, forward, list(conditions)):
+        names, forward_jumps = [], []
+        for spec in session_specs(number, vertical, forward, list(conditions), belt_response):
             gen = generate_session(spec, seed=seed, insole_rate_hz=insole_rate_hz, subject=subj)
             write_session(out / subj.id / spec.name, gen, kinect_gzip=kinect_gzip, mcap=mcap)
             names.append(f"{subj.id}/{spec.name}")
+            if spec.kind == "forward":
+                forward_jumps.append(gen.jumps_table)
             if progress:
                 progress(f"{subj.id}/{spec.name}: {spec.n_jumps} jumps")
+        if forward_jumps:
+            effect = planted_effect(pd.concat(forward_jumps, ignore_index=True))
+            write_csv(out / subj.id / "truth" / "torque_effect.csv", effect)
         entries.append((subj.id, names))
     lines = [
         "# Virtual study written by `jumplab simulate` (pipeline.synth); truth in */truth/.",

@@ -177,11 +177,12 @@ class Builder:
         return leg - np.sqrt(leg**2 - half**2) + 0.02 * smoothstep(apart / 0.15)
 
     def _balance_cop(self, com, ank_l, ank_r, acc):
-        """CoP per foot from the pendulum balance u = x - x'' h / (g + y''), clipped to the foot."""
+        """CoP per foot from the point-mass balance u = x - x'' h / (g + y''), clipped to the foot:
+        the GRF points from the CoP on the floor at the CoM, h its height above the floor."""
         p = self.s.params
         ax = np.zeros(len(com)) if acc is None else acc[:, 0]
         ay = np.zeros(len(com)) if acc is None else acc[:, 1]
-        h = com[:, 1] - self.s.ankle_height_m
+        h = com[:, 1]
         u_lab = com[:, 0] - ax * h / np.maximum(GRAVITY_MPS2 + ay, 1.0)
         return (
             np.clip(u_lab - ank_l[:, 0], p.foot_heel_m, p.foot_toe_m),

@@ -36,10 +36,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.constants import GRAVITY_MPS2
+from pipeline.model.controllers import NO_CONTROL
 from pipeline.synth.recovery import SETTLE_S, recover, settle, walk
 from pipeline.synth.timeline import Builder, Timeline, bump, quintic, smoothstep
 
 LEGS_READY_SHARE = 0.7
+DESCENT_DAMPING_PER_RESPONSE = 0.045
+"""Under belt control the virtual human absorbs its landing with this descent damping ratio
+(times the belt response R): calibrated so that R = 1 lowers noise-free peak knee and ankle
+moments by about 8 % (docs/model.md §16, docs/validation.md "Belt response")."""
 ONSET_DEFAULT_S = 0.45
 ONSET_RANGE_S = (0.25, 0.7)
 WALK_THRESHOLD_M = 0.15
@@ -108,10 +113,21 @@ def human_cop_law(params, tau_s: float, gain: float, offset_m: float):
 
 
 # -- the jump: countermovement, flight, landing ---------------------------------------------
-def jump(b: Builder, plan: JumpPlan, cop_law_factory) -> None:
+def landing_params(params, condition: str, belt_response: float):
+    """The virtual human's landing parameters under ``condition``: its own, or under belt
+    control a damped descent (``DESCENT_DAMPING_PER_RESPONSE`` x ``belt_response``)."""
+    from dataclasses import replace
+
+    if condition == NO_CONTROL or belt_response == 0:
+        return params
+    return replace(params, descent_damping_ratio=DESCENT_DAMPING_PER_RESPONSE * belt_response)
+
+
+def jump(b: Builder, plan: JumpPlan, cop_law_factory, belt_response: float) -> None:
     """Append one jump of ``plan`` (steps 1–6 of the module docstring) and its record.
 
-    ``cop_law_factory(plan)`` gives the landing's CoP law (:func:`human_cop_law`).
+    ``cop_law_factory(plan)`` gives the landing's CoP law (:func:`human_cop_law`);
+    ``belt_response`` R scales the human's response to belt control (:func:`landing_params`).
     """
     from pipeline.model.simulate import simulate_landing
 
@@ -185,7 +201,13 @@ def jump(b: Builder, plan: JumpPlan, cop_law_factory) -> None:
     # -- landing: the virtual human's own simulation
     law = cop_law_factory(plan)
     traj = simulate_landing(
-        p, plan.x0_m, plan.vx0_mps, plan.condition, vy0_mps=plan.vy0_mps, y0_m=y0, cop_law=law
+        landing_params(p, plan.condition, belt_response),
+        plan.x0_m,
+        plan.vx0_mps,
+        plan.condition,
+        vy0_mps=plan.vy0_mps,
+        y0_m=y0,
+        cop_law=law,
     )
     stable = bool(traj.stable)
     if stable:
@@ -242,6 +264,11 @@ def _landing(b: Builder, traj, land: float, t_end: float) -> tuple[float, tuple[
     u, f_r = at(traj.cop_m), at(traj.grf_N)
     # vertical GRF m (g + y''): F_R sin(theta) (1 + u cos(theta) / r) (docs/model.md §4)
     grf = f_r * np.sin(th) * (1 + u * np.cos(th) / r)
+    # the model applies the GRF at u on the ankles' level; the insoles see it where its line of
+    # action meets the floor, h_a lower: F_x / F_y = (cos - u sin² / r) / (sin (1 + u cos / r))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = (np.cos(th) - u * np.sin(th) ** 2 / r) / (np.sin(th) * (1 + u * np.cos(th) / r))
+    u_floor = u - np.where(f_r > 0, slope, 0.0) * b.s.ankle_height_m
     n = len(tau)
     b.emit_planted(
         "landing",
@@ -249,8 +276,8 @@ def _landing(b: Builder, traj, land: float, t_end: float) -> tuple[float, tuple[
         x,
         y,
         grf_N=grf,
-        cop_left_m=u,
-        cop_right_m=u.copy(),
+        cop_left_m=u_floor,
+        cop_right_m=u_floor.copy(),
         belt_speed_mps=vt,
         belt_acc_mps2=at_,
     )
@@ -284,7 +311,9 @@ def _onset(traj, params) -> float:
     return float(np.clip(min(t_exit, t[-1]), ONSET_RANGE_S[0], min(ONSET_RANGE_S[1], t[-1])))
 
 
-def build_timeline(subject, plans: list[JumpPlan], rng: np.random.Generator) -> Timeline:
+def build_timeline(
+    subject, plans: list[JumpPlan], rng: np.random.Generator, *, belt_response: float
+) -> Timeline:
     """Simulate a session: the jumps of ``plans`` in order, then 3 s of quiet standing."""
     b = Builder(subject, rng)
     b.quiet(2.5)  # pre-roll so that both devices see quiet standing before the first jump
@@ -293,6 +322,7 @@ def build_timeline(subject, plans: list[JumpPlan], rng: np.random.Generator) -> 
             b,
             plan,
             lambda pl: human_cop_law(subject.params, pl.cop_tau_s, pl.cop_gain, pl.cop_offset_m),
+            belt_response,
         )
     b.quiet(3.0)
     return b.finish()

@@ -73,8 +73,12 @@ def test_columns_named_in_the_interfaces_are_required():
         "domain": "x0_m vx0_mps stable",
         "boundaries": "controller vx0_mps lower_x0_m upper_x0_m",
         "moments": "time_s ankle_Nm knee_Nm hip_Nm",
-        "torques": "subject session condition jump leg peak_knee_Nm peak_knee_time_s "
-        "peak_ankle_Nm peak_ankle_time_s knee_impulse_Nms ankle_impulse_Nms",
+        "torques": "subject session condition jump leg cutoff_hz phase phase_end_s "
+        "peak_knee_extensor_Nm peak_knee_extensor_time_s peak_knee_at_edge "
+        "peak_ankle_plantarflexor_Nm peak_ankle_plantarflexor_time_s peak_ankle_at_edge "
+        "knee_impulse_Nms ankle_impulse_Nms",
+        "torque_comparison": "joint controller baseline_Nm effect_Nm effect_pct ci_low_pct "
+        "ci_high_pct p_value n_landings n_subjects method",
         "landings": "subject session condition jump type takeoff_s touchdown_s flight_s "
         "peak_landing_force_N x0_m y0_m vx0_mps vy0_mps r0_m knee_angle_td_deg left_ankle_x_m "
         "right_ankle_x_m belt_speed_td_mps observed_stable label_source evidence step_left_m "

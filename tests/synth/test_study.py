@@ -217,7 +217,7 @@ def test_quiet_standing_com_height_and_insole_weight(study):
 
 
 def test_unstable_share_of_the_default_forward_protocol():
-    from pipeline.synth.protocol import domain_band, plan_jumps
+    from pipeline.synth.protocol import forward_plan
     from pipeline.synth.subject import VirtualSubject
     from pipeline.synth.trial import build_timeline
 
@@ -225,8 +225,8 @@ def test_unstable_share_of_the_default_forward_protocol():
     outcomes, steps = [], []
     for k, cond in enumerate(("none", "buffer")):
         rng = np.random.default_rng([0, 1, k + 1])
-        plans = plan_jumps(subj, "forward", cond, 25, rng, domain_band(subj.params, cond))
-        tl = build_timeline(subj, plans, rng)
+        plans = forward_plan(subj, cond, 25, seed=0)
+        tl = build_timeline(subj, plans, rng, belt_response=1.0)
         outcomes += [j.observed_stable for j in tl.jumps]
         steps += [(j.observed_stable, j.step_foot, j.arms_moved) for j in tl.jumps]
     share = 1 - np.mean(outcomes)
@@ -287,3 +287,37 @@ def test_insoles_see_the_landing_force_and_cop(forward_session):
         ydd = np.gradient(np.gradient(y, GRID), GRID)[5:-5]
         residual = tl.data["grf_N"][k][5:-5] - subj.mass_kg * (G + ydd)
         assert np.percentile(np.abs(residual), 95) < 0.01 * subj.mass_kg * G
+
+
+def test_every_condition_lands_the_same_planned_jumps(study):
+    """One plan per subject: the conditions differ only by the control (and the response)."""
+    state = ["jump", "x0_m", "vx0_mps", "vy0_mps", "r0_m", "y0_m"]
+    none = _truth(study, "forward_none")[state]
+    buffer = _truth(study, "forward_buffer")[state]
+    pd.testing.assert_frame_equal(none, buffer)
+    effect = pd.read_csv(study.parent / "S1" / "truth" / "torque_effect.csv")
+    assert list(effect["joint"]) == ["knee", "ankle"] and (effect["controller"] == "buffer").all()
+
+
+@pytest.mark.slow
+def test_the_belt_response_lowers_both_peaks_by_about_8_percent():
+    """R = 0 and R = 1 on the same planned jumps and seed (noise-free peaks, paired jumps)."""
+    from pipeline.synth.landing_truth import planted_effect
+    from pipeline.synth.subject import VirtualSubject
+
+    subj = VirtualSubject.from_table1(2)
+    effects = {}
+    for response in (0.0, 1.0):
+        jumps = pd.concat(
+            [
+                generate_session(spec, seed=4, subject=subj).jumps_table
+                for spec in session_specs(2, 0, 24, ["none", "buffer"], response)
+            ],
+            ignore_index=True,
+        )
+        effects[response] = planted_effect(jumps).set_index("joint")
+    for joint in ("knee", "ankle"):
+        # physics alone (R = 0) moves the peaks by a few per cent either way; R = 1 lowers
+        # both by about 8 % in all (docs/validation.md "Belt response")
+        assert abs(effects[0.0].loc[joint, "effect_pct"]) < 6.0, joint
+        assert -11.0 < effects[1.0].loc[joint, "effect_pct"] < -5.0, joint
