@@ -49,8 +49,9 @@ def torque2d(
 ) -> None:
     """Net joint moments (N·m) by 2-D inverse dynamics; writes OUT/moments.csv.
 
-    Moment of the proximal on the distal segment, counter-clockwise positive seen from the
-    subject's left (x forward, y up): ankle dorsiflexor, knee extensor, hip flexor > 0.
+    Moment of the proximal on the distal segment, counter-clockwise positive with x forward
+    drawn to the right and y up (seen from the subject's right side): ankle dorsiflexor, knee
+    extensor, hip flexor > 0 (docs/torque_convention.md).
     """
     import numpy as np
 
@@ -60,26 +61,28 @@ def torque2d(
         FORCES_COLUMNS,
         JOINTS,
         KINEMATICS_COLUMNS,
-        first_irregular_sample,
         joint_moments_2d,
         read_numeric_csv,
         read_segments_toml,
+        uniform_time_axis,
     )
 
     kin, kin_lines = read_numeric_csv(kinematics_path, KINEMATICS_COLUMNS)
     frc, _ = read_numeric_csv(forces_path, FORCES_COLUMNS)
     segments = read_segments_toml(segments_path)
 
-    t = kin["time_s"]
-    i = first_irregular_sample(t)
+    t, i = uniform_time_axis(kin["time_s"])
     if i is not None:
+        before = f"{kin['time_s'][i - 1]:g}" if i > 0 else "the start"
         raise JumplabError(
-            f"time_s must increase in uniform steps, but {t[i]:g} follows {t[i - 1]:g}",
+            f"time_s must increase in uniform steps (within half a sample), but "
+            f"{kin['time_s'][i]:g} follows {before}",
             path=kinematics_path,
             where=f"line {kin_lines[i]}, column time_s",
         )
     tf = frc["time_s"]
-    inside = (t >= tf[0]) & (t <= tf[-1])
+    printed = kin["time_s"]  # as in the file; the forces may share those samples
+    inside = (printed >= tf[0]) & (printed <= tf[-1])
     if inside.sum() < 3:
         raise JumplabError(
             f"the force record ({tf[0]:g} to {tf[-1]:g} s) overlaps fewer than 3 samples of "
@@ -93,9 +96,10 @@ def torque2d(
             f"force record ({tf[0]:g} to {tf[-1]:g} s)",
             err=True,
         )
-        t = t[inside]
         kin = {k: v[inside] for k, v in kin.items()}
-    same_times = len(tf) == len(t) and np.allclose(tf, t, rtol=0.0, atol=1e-9)
+        printed = kin["time_s"]
+        t, _ = uniform_time_axis(printed)
+    same_times = len(tf) == len(t) and np.allclose(tf, printed, rtol=0.0, atol=1e-9)
     if same_times:
         fx, fy, cop_x = frc["fx_N"], frc["fy_N"], frc["cop_x_m"]
     else:
@@ -123,4 +127,9 @@ def torque2d(
         lowpass_hz=lowpass_hz,
     )
     path = write_csv(out_dir / "moments.csv", moments)
-    click.echo(f"torque2d: wrote {path} ({len(moments)} samples)")
+    filtered = (
+        f"kinematics and forces low-pass filtered at {lowpass_hz:g} Hz (-3 dB, zero lag)"
+        if lowpass_hz > 0
+        else "no low-pass filter"
+    )
+    click.echo(f"torque2d: wrote {path} ({len(moments)} samples at {rate_hz:.4g} Hz; {filtered})")

@@ -13,8 +13,9 @@ with CoP ``r_P``, ground reaction force ``F``, segment CoMs ``r_i``, their accel
 
 Convention
 ----------
-Lab frame x forward, y up, z = x × y (out of the plane: the view from the subject's left side,
-subject facing right); 2-D cross product ``a x b = a_x b_y - a_y b_x``. ``M_J`` is the net moment
+Lab frame x forward, y up; the moments' axis is x × y (out of the page when the subject is drawn
+facing right, i.e. seen from the subject's RIGHT side; the lab's z, to the subject's left, is the
+opposite, see docs/interfaces.md "Lab frame"); 2-D cross product ``a x b = a_x b_y - a_y b_x``. ``M_J`` is the net moment
 that the PROXIMAL segment exerts on the DISTAL segment at J, counter-clockwise (+z) positive.
 
 Derivation: the external loads on the distal chain are the GRF at ``r_P``, gravity at each
@@ -67,7 +68,6 @@ JOINTS = ("hip", "knee", "ankle", "toe")
 MOMENT_COLUMNS = ["time_s", "ankle_Nm", "knee_Nm", "hip_Nm"]
 KINEMATICS_COLUMNS = ["time_s"] + [f"{j}_{a}_m" for j in JOINTS for a in ("x", "y")]
 FORCES_COLUMNS = ["time_s", "fx_N", "fy_N", "cop_x_m"]
-UNIFORM_TOLERANCE = 0.01  # max relative deviation of a sample interval from the median
 
 
 @dataclass(frozen=True)
@@ -95,31 +95,46 @@ def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def first_irregular_sample(time_s: np.ndarray) -> int | None:
-    """Index of the first sample whose preceding interval is not positive or deviates from the
-    median interval by more than 1 %; None when ``time_s`` (s) is uniformly sampled."""
-    dt = np.diff(np.asarray(time_s, dtype=float))
-    step = float(np.median(dt)) if len(dt) else 0.0
-    bad = np.flatnonzero(~(dt > 0) | (np.abs(dt - step) > UNIFORM_TOLERANCE * step))
-    return int(bad[0]) + 1 if len(bad) else None
+def uniform_time_axis(time_s: np.ndarray) -> tuple[np.ndarray, int | None]:
+    """The uniform axis ``t0 + i dt`` (s) that ``time_s`` samples, and the index of the first
+    sample that breaks it: one not after its predecessor, or whose interval differs from the
+    median interval by half a sample or more (None when every interval fits).
+
+    Times printed at a coarser precision than the rate (150 Hz to the millisecond, as in
+    OpenSim's TRC files: steps of 6 and 7 ms) are read as the uniform sampling they stand for:
+    the axis is the least-squares line through the samples, so it is exact up to the printing;
+    a dropped sample (an interval of 2 dt) is refused.
+    """
+    time_s = np.asarray(time_s, dtype=float)
+    n = len(time_s)
+    if n < 2:
+        return time_s.copy(), None
+    steps = np.diff(time_s)
+    median = float(np.median(steps))
+    bad = ~(steps > 0) | (np.abs(steps - median) >= 0.5 * median)
+    first = np.flatnonzero(bad)
+    index = np.arange(n, dtype=float)
+    dt, t0 = np.polyfit(index, time_s, 1)
+    axis = t0 + index * dt
+    return axis, (int(first[0]) + 1 if len(first) else None)
 
 
 def sampling_rate_hz(time_s: np.ndarray) -> float:
-    """Rate (Hz) of a uniformly sampled, strictly increasing time axis (s) of >= 3 samples.
-
-    Raises :class:`JumplabError` naming the first irregular sample otherwise.
-    """
+    """Rate (Hz) of a uniformly sampled, strictly increasing time axis (s) of >= 3 samples
+    (:func:`uniform_time_axis`). Raises :class:`JumplabError` naming the first sample that
+    does not fit otherwise."""
     time_s = np.asarray(time_s, dtype=float)
     if len(time_s) < 3:
         raise JumplabError(f"need at least 3 samples, got {len(time_s)}")
-    i = first_irregular_sample(time_s)
+    axis, i = uniform_time_axis(time_s)
     if i is not None:
+        previous = f"{time_s[i - 1]:.6g} s" if i > 0 else "the start"
         raise JumplabError(
-            f"time must increase in uniform steps, but t = {time_s[i]:.6g} s follows "
-            f"{time_s[i - 1]:.6g} s",
+            f"time must increase in uniform steps (within half a sample), but t = "
+            f"{time_s[i]:.6g} s follows {previous}",
             where=f"sample {i}",
         )
-    return float(1.0 / np.median(np.diff(time_s)))
+    return float(1.0 / (axis[1] - axis[0]))
 
 
 def joint_moments_2d(

@@ -44,7 +44,7 @@ LEGS_READY_SHARE = 0.7
 DESCENT_DAMPING_PER_RESPONSE = 0.045
 """Under belt control the virtual human absorbs its landing with this descent damping ratio
 (times the belt response R): calibrated so that R = 1 lowers noise-free peak knee and ankle
-moments by about 8 % (docs/model.md §16, docs/validation.md "Belt response")."""
+moments by about 8 % (docs/model.md §16, docs/validation.md "Landing torques")."""
 ONSET_DEFAULT_S = 0.45
 ONSET_RANGE_S = (0.25, 0.7)
 WALK_THRESHOLD_M = 0.15

@@ -142,7 +142,7 @@ def break_csv(path, line, column, text):
         ("K.csv", 9, "toe_x_m", "nan", "K.csv, line 9, column toe_x_m: expected a finite"),
         ("F.csv", 5, "fy_N", "", "F.csv, line 5, column fy_N: expected a number, found an empty"),
         ("K.csv", 12, "time_s", "5.0", "K.csv, line 12, column time_s: time_s must increase"),
-        ("K.csv", 12, "time_s", "5.0501", "K.csv, line 12, column time_s: time_s must increase"),
+        ("K.csv", 12, "time_s", "5.053", "K.csv, line 12, column time_s: time_s must increase"),
     ],
 )
 def test_bad_values_exit_2_naming_file_and_place(files, target, line, column, text, expect):
@@ -200,3 +200,28 @@ def test_no_overlap_and_bad_cutoff_exit_2(files):
     frc.to_csv(d / "F.csv", index=False, float_format="%.12g")
     res = invoke(d)
     assert res.exit_code == 2 and "F.csv, column time_s: the force record" in res.output
+
+
+def test_times_printed_coarser_than_the_rate_are_the_uniform_sampling(tmp_path):
+    """150 Hz written to the millisecond (OpenSim TRC style): steps of 6 and 7 ms, each time
+    within half a sample of the uniform axis; the moments are those of the exact times."""
+    kin, frc, expected = pendulum(150.0)
+    exact = tmp_path / "exact"
+    coarse = tmp_path / "coarse"
+    for folder, digits in ((exact, 12), (coarse, 3)):
+        folder.mkdir()
+        k, f = kin.copy(), frc.copy()
+        k["time_s"] = k["time_s"].round(digits)
+        f["time_s"] = f["time_s"].round(digits)
+        k.to_csv(folder / "K.csv", index=False, float_format="%.12g")
+        f.to_csv(folder / "F.csv", index=False, float_format="%.12g")
+        (folder / "S.toml").write_text(segments_toml())
+    assert set(np.round(np.diff(pd.read_csv(coarse / "K.csv")["time_s"]), 6)) == {0.006, 0.007}
+    res = invoke(coarse, "--lowpass-hz", "0")
+    assert res.exit_code == 0, res.output
+    assert "resampled" not in res.output  # the forces share the printed times
+    assert "150 Hz; no low-pass filter" in res.output
+    got = pd.read_csv(coarse / "out" / "moments.csv")["hip_Nm"]
+    np.testing.assert_allclose(got[3:-3], expected[3:-3], atol=0.05)
+    res = invoke(exact, "--lowpass-hz", "8")
+    assert "low-pass filtered at 8 Hz (-3 dB, zero lag)" in res.output

@@ -221,16 +221,20 @@ def test_unstable_share_of_the_default_forward_protocol():
     from pipeline.synth.subject import VirtualSubject
     from pipeline.synth.trial import build_timeline
 
-    subj = VirtualSubject.from_table1(1)
-    outcomes, steps = [], []
-    for k, cond in enumerate(("none", "buffer")):
-        rng = np.random.default_rng([0, 1, k + 1])
-        plans = forward_plan(subj, cond, 25, seed=0)
-        tl = build_timeline(subj, plans, rng, belt_response=1.0)
-        outcomes += [j.observed_stable for j in tl.jumps]
-        steps += [(j.observed_stable, j.step_foot, j.arms_moved) for j in tl.jumps]
-    share = 1 - np.mean(outcomes)
-    assert 0.10 <= share <= 0.40, share
+    outcomes, steps = {"none": [], "buffer": []}, []
+    for number in (1, 2):
+        subj = VirtualSubject.from_table1(number)
+        for k, cond in enumerate(("none", "buffer")):
+            rng = np.random.default_rng([0, number, k + 1])
+            plans = forward_plan(subj, cond, 25, seed=0)
+            tl = build_timeline(subj, plans, rng, belt_response=1.0)
+            outcomes[cond] += [j.observed_stable for j in tl.jumps]
+            steps += [(j.observed_stable, j.step_foot, j.arms_moved) for j in tl.jumps]
+    # the plan stretches the uncontrolled stable band: without control about a fifth of the
+    # landings fail; the buffer law widens the band, so fewer of the same jumps fail with it
+    share = {cond: 1 - np.mean(v) for cond, v in outcomes.items()}
+    assert 0.10 <= share["none"] <= 0.40, share
+    assert share["buffer"] <= share["none"] + 0.05, share
     # stable landings show no step and no arm movement; unstable ones show one of them
     assert all(foot == "none" and not arms for ok, foot, arms in steps if ok)
     assert all(foot != "none" or arms for ok, foot, arms in steps if not ok)
