@@ -322,6 +322,6 @@ def test_the_belt_response_lowers_both_peaks_by_about_8_percent():
         effects[response] = planted_effect(jumps).set_index("joint")
     for joint in ("knee", "ankle"):
         # physics alone (R = 0) moves the peaks by a few per cent either way; R = 1 lowers
-        # both by about 8 % in all (docs/validation.md "Belt response")
+        # both by about 8 % in all (docs/validation.md "Landing torques")
         assert abs(effects[0.0].loc[joint, "effect_pct"]) < 6.0, joint
         assert -11.0 < effects[1.0].loc[joint, "effect_pct"] < -5.0, joint
