@@ -159,7 +159,9 @@ def test_written_skeleton_gives_the_simulated_com_within_noise(study):
     knee = np.arccos(np.clip(cos, -1.0, 1.0))
     bent = alpha < np.radians(170)
     assert bent.sum() > 50
-    assert np.degrees(np.median(np.abs(knee[bent] - alpha[bent]))) < 3.0
+    # the noise-free skeleton's knee angle is alpha within 0.5°; the devices' joint noise
+    # (NOISE_MM, depth x 1.5) alone gives a median error of 3.3° (Monte Carlo, 20 draws: up to 3.5°)
+    assert np.degrees(np.median(np.abs(knee[bent] - alpha[bent]))) < 4.0
 
 
 def test_knee_angle_follows_alpha_of_r(forward_session, study):
