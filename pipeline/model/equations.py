@@ -84,8 +84,18 @@ def leg_damping(stiffness_N_per_m, mass_kg, damping_ratio):
     return 2 * damping_ratio * np.sqrt(stiffness_N_per_m * mass_kg)
 
 
+DESCENT_DAMPING_ONSET_M = 0.01
+"""Descent damping builds up linearly over this much compression (m), so that the force does
+not jump at touchdown (docs/model.md §3)."""
+
+
+def descent_damping_share(r_m, rest_length_m):
+    """The share (0-1) of the descent damping acting at compression r0 - r (docs/model.md §3)."""
+    return np.clip((rest_length_m - r_m) / DESCENT_DAMPING_ONSET_M, 0.0, 1.0)
+
+
 def ground_reaction_force(r_m, r_dot_mps, rest_length_m, stiffness_N_per_m, damping_Ns_per_m):
-    """Radial GRF F_R = max(0, k (r0 - r) - D r') (N), docs/model.md §3 (D = 0 in descent)."""
+    """Radial GRF F_R = max(0, k (r0 - r) - D r') (N), docs/model.md §3 (D: the phase's)."""
     force = stiffness_N_per_m * (rest_length_m - r_m) - damping_Ns_per_m * r_dot_mps
     return np.maximum(force, 0.0)
 

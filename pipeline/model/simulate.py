@@ -100,7 +100,10 @@ class _Forces:
         else:
             u = float(self.cop_law(t, u_star))
         k = eq.stiffness_at_radius(r, self.p, phase)
-        damping = self.damping if phase == eq.ASCENT else self.descent_damping
+        if phase == eq.ASCENT:
+            damping = self.damping
+        else:
+            damping = self.descent_damping * float(eq.descent_damping_share(r, self.r0))
         grf = float(eq.ground_reaction_force(r, r_dot, self.r0, k, damping))
         a_t = float(self.law(t, LandingState(x, yy, vx, vy, v_t), grf, u_star, self.gains))
         return grf, u, a_t, u_star

@@ -45,30 +45,43 @@ def _random_points(n, seed):
     return x0, vx0
 
 
-@pytest.mark.parametrize("controller", ["none", "force", "buffer"])
-def test_batch_agrees_with_reference(controller):
+@pytest.mark.parametrize(
+    ("controller", "descent_damping"),
+    [("none", 0.0), ("force", 0.0), ("buffer", 0.0), ("buffer", 0.045), ("none", 0.2)],
+)
+def test_batch_agrees_with_reference(controller, descent_damping):
+    """Both engines integrate the same model, also with the descent damping of §3."""
+    from dataclasses import replace
+
     from pipeline.model.batch import simulate_batch
 
+    params = replace(BASE, descent_damping_ratio=descent_damping)
     x0, vx0 = _random_points(100, RNG_SEED + len(controller))
-    res = simulate_batch(BASE, controller, x0, vx0)
+    res = simulate_batch(params, controller, x0, vx0)
     # points whose verdict is the same 5 mm either side are "away from the boundary"
-    left = simulate_batch(BASE, controller, x0 - 0.005, vx0).stable
-    right = simulate_batch(BASE, controller, x0 + 0.005, vx0).stable
+    left = simulate_batch(params, controller, x0 - 0.005, vx0).stable
+    right = simulate_batch(params, controller, x0 + 0.005, vx0).stable
     clear = (left == res.stable) & (right == res.stable)
     assert clear.sum() >= 80 and 10 <= res.stable.sum() <= 90  # both verdicts represented
     for i in range(x0.size):
-        ref = simulate_landing(BASE, x0[i], vx0[i], controller, output_dt_s=0.05)
+        ref = simulate_landing(params, x0[i], vx0[i], controller, output_dt_s=0.05)
         if clear[i]:
             assert res.stable[i] == ref.stable, (x0[i], vx0[i])
         if ref.outcome in ("fell", "collapsed"):
             assert res.outcome[i] == ref.outcome
-            assert abs(res.t_end_s[i] - ref.t_s[-1]) <= DEFAULT_DT_S + 1e-9
+            # the batch stops at the end of a step; with the onset kink (descent damping) the
+            # two engines may cross the fall threshold one step apart
+            steps = 2 if descent_damping else 1
+            assert abs(res.t_end_s[i] - ref.t_s[-1]) <= steps * DEFAULT_DT_S + 1e-9
         else:
-            assert res.t_end_s[i] == pytest.approx(BASE.horizon_s)
+            assert res.t_end_s[i] == pytest.approx(params.horizon_s)
             # RK4 at 4 ms: ~1e-7 typically, ~1e-5 where the CoP clip or F_R >= 0 kinks the
             # force (local order drops there); 1e-4 is still 500x below settle_speed_mps
             np.testing.assert_allclose(res.final_state[i], ref.final_state, rtol=1e-4, atol=1e-4)
-            assert res.t_lowest_s[i] == pytest.approx(ref.t_lowest_s, abs=1e-5)
+            # the descent damping's onset kinks the force at 1 cm of compression, where RK4's
+            # local order drops too: the lowest point then agrees to 2e-5 s instead of 1e-5 s
+            tol = 2e-5 if descent_damping else 1e-5
+            assert res.t_lowest_s[i] == pytest.approx(ref.t_lowest_s, abs=tol)
 
 
 @pytest.mark.parametrize("controller", ["none", "buffer"])

@@ -114,3 +114,26 @@ def test_every_stored_result_is_its_stages_dataclass(study_run):
         assert set(results) == {s.name for s in stages}, unit_dir
         for s in stages:
             assert type(results[s.name]) is s.result, s.name
+
+
+def test_torque_figure_and_tables_agree_on_every_n(study_run):
+    """The study PDF's torque figures are drawn from the landings the tables count."""
+    from pipeline.engine.chain import stored_results
+    from pipeline.stages import SESSION_STAGES, STUDY_STAGES
+    from pipeline.torque_compare import compared_curves
+
+    data, out, _, res = study_run
+    assert res.exit_code == 0, res.output
+    torques = stored_results(out / "study", STUDY_STAGES)["torques"]
+    curves = [
+        c
+        for folder in sorted(out.glob("S*/*"))
+        if (r := stored_results(folder, SESSION_STAGES).get("torque")) is not None
+        for c in r.curves
+    ]
+    shown = compared_curves(curves, torques.landings)
+    counts = torques.exclusions[torques.exclusions["reason"] == "compared"]
+    per_condition = {c: sum(x.info["condition"] == c for x in shown) for c in counts["condition"]}
+    assert per_condition == dict(zip(counts["condition"], counts["n_landings"], strict=True))
+    assert set(torques.comparison["n_landings"]) == {len(shown)}
+    assert all(x.info["type"] == "forward" for x in shown)  # no vertical landing in "none"
