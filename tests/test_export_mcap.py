@@ -14,6 +14,7 @@ from mcap.reader import make_reader
 
 from cli.main import cli
 from pipeline.events import Jump
+from pipeline.body import BodyModel
 from pipeline.export_mcap import TOPICS, export_session_mcap, load_session_outputs
 from pipeline.stages import BY_NAME
 from pipeline.stages.s01_ingest import IngestResult
@@ -250,7 +251,7 @@ def _session_out(tmp_path):
     results = {
         "ingest": IngestResult(session),
         "sync": SyncResult(clock, clock.apply(insoles)),
-        "com": ComResult(kin),
+        "com": ComResult(kin, BodyModel.for_subject(1.75, 70.0)),
         "events": EventsResult([jump], []),
     }
     for name, result in results.items():

@@ -73,25 +73,6 @@ def spread_force(force_N: np.ndarray, cop_xy: np.ndarray, area_cm2: float) -> np
     return force_N[:, None] * w / area_cm2
 
 
-INTERVAL_SUBSAMPLES = 20
-"""Sub-samples per insole interval over which the generator averages the force."""
-
-
-def _foot_share(state: dict, s: np.ndarray, phase: np.ndarray, side: str) -> np.ndarray:
-    """The share of the vertical GRF on one foot at session times ``s``: a slowly varying
-    left/right split (50 % ± 2.5 %) among the feet that are loaded."""
-    share_left = (
-        0.5
-        + 0.015 * np.sin(2 * np.pi * s / 37.0 + phase[0])
-        + 0.01 * np.sin(2 * np.pi * s / 11.0 + phase[1])
-    )
-    w_l = share_left * (1 - state["unload_left"])
-    w_r = (1 - share_left) * (1 - state["unload_right"])
-    total = w_l + w_r
-    mine = w_l if side == "left" else w_r
-    return np.where(total > 1e-9, mine / np.where(total > 1e-9, total, 1.0), 0.5)
-
-
 def insole_series(
     subject,
     timeline,
@@ -122,14 +103,17 @@ def insole_series(
         b = timeline.at(s + h)[f"ankle_{side}_m"]
         acc_feet[side] = (a - 2 * st[f"ankle_{side}_m"] + b) / h**2
     phase = rng.uniform(0, 2 * np.pi, 2)
-    # each sample is the mean force over its interval (centred on its time), as a sensor that
-    # integrates between readings reports it (docs/model.md §13): averaged over a fine sub-grid
-    offsets = ((np.arange(INTERVAL_SUBSAMPLES) + 0.5) / INTERVAL_SUBSAMPLES - 0.5) / rate_hz
-    fine = (s[:, None] + offsets[None, :]).ravel()
-    at_fine = timeline.at(fine)
-    loaded = {
-        side: (_foot_share(at_fine, fine, phase, side) * at_fine["grf_N"]).reshape(n, -1).mean(1)
-        for side in ("left", "right")
+    share_left = (
+        0.5
+        + 0.015 * np.sin(2 * np.pi * s / 37.0 + phase[0])
+        + 0.01 * np.sin(2 * np.pi * s / 11.0 + phase[1])
+    )
+    w_l = share_left * (1 - st["unload_left"])
+    w_r = (1 - share_left) * (1 - st["unload_right"])
+    total = w_l + w_r
+    frac = {
+        "left": np.where(total > 1e-9, w_l / np.where(total > 1e-9, total, 1.0), 0.5),
+        "right": np.where(total > 1e-9, w_r / np.where(total > 1e-9, total, 1.0), 0.5),
     }
     width, length = insole_outline_m(subject.insole_size)
     area = cell_area_cm2(subject.insole_size)
@@ -143,7 +127,7 @@ def insole_series(
         offset = float(rng.uniform(2.0, 5.0))
         truth[f"gain_{side}"] = gain
         truth[f"offset_{side}_N"] = offset
-        force = gain * loaded[side] + offset + rng.normal(0.0, 1.5, n)
+        force = gain * st["grf_N"] * frac[side] + offset + rng.normal(0.0, 1.5, n)
         force = np.maximum(force, 0.0)
         cop_along = (st[f"cop_{side}_m"] - heel) / length - 0.5 + rng.normal(0.0, 0.005, n)
         cop_across = rng.normal(0.0, 0.02, n)
