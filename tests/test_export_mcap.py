@@ -13,8 +13,8 @@ from click.testing import CliRunner
 from mcap.reader import make_reader
 
 from cli.main import cli
-from pipeline.events import Jump
 from pipeline.body import BodyModel
+from pipeline.events import Jump
 from pipeline.export_mcap import TOPICS, export_session_mcap, load_session_outputs
 from pipeline.stages import BY_NAME
 from pipeline.stages.s01_ingest import IngestResult
