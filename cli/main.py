@@ -45,6 +45,7 @@ class LazyGroup(click.Group):
         return getattr(importlib.import_module(module_name), attr)
 
     def invoke(self, ctx: click.Context):
+        from pipeline.engine.lock import Terminated
         from pipeline.errors import JumplabError
 
         try:
@@ -55,6 +56,9 @@ class LazyGroup(click.Group):
         except KeyboardInterrupt:
             click.echo("jumplab: interrupted.", err=True)
             ctx.exit(130)
+        except Terminated:
+            click.echo("jumplab: terminated (SIGTERM).", err=True)
+            ctx.exit(143)
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})

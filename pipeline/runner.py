@@ -155,10 +155,7 @@ def run_study(
     from pipeline.stages import SESSION_STAGES, STAGES, STUDY_STAGES
 
     study = load_study(study_path)
-    try:
-        params = resolve_params(STAGES, study.parameters)
-    except JumplabError as err:  # name the file the parameters come from
-        raise JumplabError(err.problem, path=study.path, where=err.where) from None
+    params = resolve_params(STAGES, study.parameters, study.path)
     select_stages(STAGES, until, only)  # validates the names
     session_names = {s.name for s in SESSION_STAGES}
     s_until = until if until in session_names else None

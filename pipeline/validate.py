@@ -106,10 +106,14 @@ def _validate_session(
 
 
 def _validate_study(path: Path, seen: list[tuple[str, TimeSeries]]) -> list[JumplabError]:
+    from pipeline.engine.declare import parameter_problems
+    from pipeline.stages import STAGES
+
     data = read_toml(path)
     out = study_problems(data, path)
     if not isinstance(data, dict):
         return out
+    out += parameter_problems(STAGES, data.get("parameters") or {}, path)
     for entry in data.get("subjects") or []:
         if not isinstance(entry, dict):
             continue

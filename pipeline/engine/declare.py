@@ -11,6 +11,7 @@ result type (a picklable dataclass), handed to the stages downstream, or raises
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -23,10 +24,54 @@ LEVELS = ("session", "study")
 
 @dataclass(frozen=True)
 class Param:
-    """A stage parameter: its default value and a one-line description with units."""
+    """A stage parameter: its default value, a one-line description with units, and the
+    values it may take: bounds ``ge``/``gt``/``le``/``lt`` for a number (or for each number
+    of a list), ``choices`` for a string (or each string of a list). A number must also be
+    finite. The default itself must pass (checked when the stage is declared)."""
 
     default: Any
     doc: str
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    choices: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        problem = self.problem(self.default)
+        if problem:
+            raise ValueError(f"the default {self.default!r} is outside its range: {problem}")
+
+    def allowed(self) -> str:
+        """The allowed values in words, e.g. ``"a finite number > 0 and <= 30"``."""
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        bounds = [
+            f"{op} {v:g}"
+            for op, v in ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt))
+            if v is not None
+        ]
+        return " and ".join(bounds)
+
+    def problem(self, value: Any) -> str | None:
+        """Why ``value`` (already of the default's kind) is not allowed, or None."""
+        items = value if isinstance(value, list) else [value]
+        for item in items:
+            if isinstance(item, bool):
+                continue
+            if isinstance(item, int | float):
+                if not math.isfinite(item):
+                    return "a finite number is expected"
+                if (
+                    (self.ge is not None and not item >= self.ge)
+                    or (self.gt is not None and not item > self.gt)
+                    or (self.le is not None and not item <= self.le)
+                    or (self.lt is not None and not item < self.lt)
+                ):
+                    return f"expected {self.allowed()}"
+            elif isinstance(item, str) and self.choices is not None and item not in self.choices:
+                return f"expected {self.allowed()}"
+        return None
 
 
 @dataclass(frozen=True)
@@ -74,35 +119,74 @@ class StageSkipped(Exception):  # noqa: N818 - a control-flow signal, not an err
     """Raised by a stage that cannot run on this input; the reason goes to the report."""
 
 
-def resolve_params(stages: Iterable[Stage], overrides: Mapping[str, Mapping[str, Any]]) -> dict:
-    """Defaults of every stage's parameters, updated with ``[parameters.<stage>]`` overrides.
-
-    An override naming an unknown stage or parameter, or of another kind than the default, is
-    a :class:`JumplabError`.
+def resolve_params(
+    stages: Iterable[Stage], overrides: Mapping[str, Mapping[str, Any]], path: Any = None
+) -> dict:
+    """Defaults of every stage's parameters, updated with ``[parameters.<stage>]`` overrides
+    (from the file ``path``). The first of :func:`parameter_problems` is raised as a
+    :class:`JumplabError`.
     """
     stages = list(stages)
-    by_name = {s.name: s for s in stages}
+    problems = parameter_problems(stages, overrides, path)
+    if problems:
+        raise problems[0]
     resolved = {s.name: {k: p.default for k, p in s.params.items()} for s in stages}
     for stage_name, values in overrides.items():
-        if stage_name not in by_name:
-            raise JumplabError(
-                f"unknown stage {stage_name!r} in [parameters]; stages are {sorted(by_name)}"
-            )
-        for key, value in values.items():
-            if key not in by_name[stage_name].params:
-                known = sorted(by_name[stage_name].params)
-                raise JumplabError(
-                    f"stage {stage_name!r} has no parameter {key!r}; it has {known}",
-                    where=f"[parameters.{stage_name}]",
-                )
-            default = by_name[stage_name].params[key].default
-            if not _same_kind(default, value):
-                raise JumplabError(
-                    f"{key} = {value!r} must be {_kind(default)} like its default {default!r}",
-                    where=f"[parameters.{stage_name}]",
-                )
-            resolved[stage_name][key] = value
+        resolved[stage_name].update(values)
     return resolved
+
+
+def parameter_problems(
+    stages: Iterable[Stage], overrides: Any, path: Any = None
+) -> list[JumplabError]:
+    """Every problem of ``[parameters.<stage>]`` overrides (the one check of ``jumplab
+    validate`` and ``jumplab study``): an unknown stage or parameter, a value of another kind
+    than the default, a number not finite or outside its declared range, a string not among
+    its choices. Each names ``path`` (study.toml), the table and the key."""
+    by_name = {s.name: s for s in stages}
+    out: list[JumplabError] = []
+    if not isinstance(overrides, Mapping):  # the study schema reports it
+        return []
+    for stage_name, values in overrides.items():
+        if stage_name not in by_name:
+            out.append(
+                JumplabError(
+                    f"unknown stage {stage_name!r} in [parameters]; stages are {sorted(by_name)}",
+                    path=path,
+                    where=f"[parameters.{stage_name}]",
+                )
+            )
+            continue
+        if not isinstance(values, Mapping):  # the study schema reports it
+            continue
+        declared = by_name[stage_name].params
+        for key, value in values.items():
+            where = f"[parameters.{stage_name}], key {key}"
+            if key not in declared:
+                out.append(
+                    JumplabError(
+                        f"stage {stage_name!r} has no parameter {key!r}; it has {sorted(declared)}",
+                        path=path,
+                        where=where,
+                    )
+                )
+                continue
+            param = declared[key]
+            if not _same_kind(param.default, value):
+                problem = f"must be {_kind(param.default)} like its default {param.default!r}"
+            else:
+                problem = param.problem(value)
+            if problem:
+                out.append(
+                    JumplabError(f"{key} = {_quote(value)}: {problem}", path=path, where=where)
+                )
+    return out
+
+
+def _quote(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` cut to about ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _kind(value: Any) -> str:

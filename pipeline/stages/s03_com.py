@@ -17,9 +17,9 @@ if TYPE_CHECKING:
 TITLE = "Hanavan centre of mass"
 NEEDS = ("ingest", "align")
 PARAMS = {
-    "cutoff_hz": Param(6.0, "zero-lag Butterworth low-pass of the joints (Hz)"),
-    "max_gap_s": Param(0.15, "longest joint gap bridged by interpolation (s)"),
-    "min_confidence": Param(1, "lowest Kinect joint confidence kept (0-3)"),
+    "cutoff_hz": Param(6.0, "zero-lag Butterworth low-pass of the joints (Hz); 0 = off", ge=0.0),
+    "max_gap_s": Param(0.15, "longest joint gap bridged by interpolation (s)", ge=0.0, le=10.0),
+    "min_confidence": Param(1, "lowest Kinect joint confidence kept (0-3)", ge=0, le=3),
 }
 
 

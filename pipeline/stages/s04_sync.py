@@ -17,7 +17,11 @@ if TYPE_CHECKING:
 
 TITLE = "Clock synchronisation"
 NEEDS = ("ingest", "com")
-PARAMS = {"max_offset_s": Param(10.0, "largest insole/Kinect clock offset searched (s)")}
+PARAMS = {
+    "max_offset_s": Param(
+        10.0, "largest insole/Kinect clock offset searched (s)", gt=0.0, le=3600.0
+    )
+}
 
 
 @dataclass(frozen=True)

@@ -20,21 +20,43 @@ if TYPE_CHECKING:
 TITLE = "Jump events"
 NEEDS = ("ingest", "sync")
 PARAMS = {
-    "min_flight_s": Param(0.1, "shortest flight counted as a jump (s)"),
-    "max_flight_s": Param(1.0, "longest flight counted as a jump (s); longer unloading is not"),
-    "min_contact_s": Param(0.015, "loaded runs shorter than this inside a flight are noise (s)"),
-    "flight_level_N": Param(60.0, "candidate flight: total force below this (N) ..."),
-    "flight_level_bw": Param(0.15, "... or below this share of body weight, if higher"),
-    "threshold_N": Param(20.0, "coarse events: this far above the flight's median (N) ..."),
-    "threshold_bw": Param(0.05, "... or this share of body weight, if higher"),
-    "floor_margin_s": Param(0.03, "flight floor: the flight less this much at each end (s)"),
-    "floor_sd": Param(4.0, "refined events: the floor plus this many SDs of its noise ..."),
-    "floor_min_N": Param(2.0, "... and at least this much (N)"),
-    "peak_window_s": Param(0.5, "window after touchdown searched for the landing peak (s)"),
-    "settle_band": Param(0.10, "settled: total force within this fraction of weight"),
-    "settle_hold_s": Param(0.5, "settled: ... for at least this long (s)"),
-    "max_gap_s": Param(0.05, "longest run of missing insole samples bridged linearly (s)"),
-    "max_contact_s": Param(1.0, "longest contact after a landing reported as a rebound's (s)"),
+    "min_flight_s": Param(0.1, "shortest flight counted as a jump (s)", gt=0.0, le=5.0),
+    "max_flight_s": Param(
+        1.0, "longest flight counted as a jump (s); longer unloading is not", gt=0.0, le=10.0
+    ),
+    "min_contact_s": Param(
+        0.015, "loaded runs shorter than this inside a flight are noise (s)", ge=0.0, le=1.0
+    ),
+    "flight_level_N": Param(
+        60.0, "candidate flight: total force below this (N) ...", gt=0.0, le=5000.0
+    ),
+    "flight_level_bw": Param(
+        0.15, "... or below this share of body weight, if higher", ge=0.0, lt=1.0
+    ),
+    "threshold_N": Param(
+        20.0, "coarse events: this far above the flight's median (N) ...", gt=0.0, le=5000.0
+    ),
+    "threshold_bw": Param(0.05, "... or this share of body weight, if higher", ge=0.0, lt=1.0),
+    "floor_margin_s": Param(
+        0.03, "flight floor: the flight less this much at each end (s)", ge=0.0, le=1.0
+    ),
+    "floor_sd": Param(
+        4.0, "refined events: the floor plus this many SDs of its noise ...", ge=0.0, le=100.0
+    ),
+    "floor_min_N": Param(2.0, "... and at least this much (N)", ge=0.0, le=5000.0),
+    "peak_window_s": Param(
+        0.5, "window after touchdown searched for the landing peak (s)", gt=0.0, le=10.0
+    ),
+    "settle_band": Param(
+        0.10, "settled: total force within this fraction of weight", gt=0.0, lt=1.0
+    ),
+    "settle_hold_s": Param(0.5, "settled: ... for at least this long (s)", gt=0.0, le=10.0),
+    "max_gap_s": Param(
+        0.05, "longest run of missing insole samples bridged linearly (s)", ge=0.0, le=10.0
+    ),
+    "max_contact_s": Param(
+        1.0, "longest contact after a landing reported as a rebound's (s)", gt=0.0, le=10.0
+    ),
 }
 
 

@@ -15,10 +15,14 @@ if TYPE_CHECKING:
 TITLE = "Landing states and observed stability"
 NEEDS = ("ingest", "com", "sync", "events")
 PARAMS = {
-    "step_threshold_m": Param(0.08, "a foot moving more than this is a step (m)"),
-    "trunk_threshold_deg": Param(15.0, "trunk excursion that counts as balancing (deg)"),
-    "arm_threshold_m": Param(0.25, "hand excursion that counts as balancing (m)"),
-    "label_window_s": Param(1.5, "window after touchdown for the observed label (s)"),
+    "step_threshold_m": Param(0.08, "a foot moving more than this is a step (m)", gt=0.0, le=2.0),
+    "trunk_threshold_deg": Param(
+        15.0, "trunk excursion that counts as balancing (deg)", gt=0.0, le=180.0
+    ),
+    "arm_threshold_m": Param(0.25, "hand excursion that counts as balancing (m)", gt=0.0, le=3.0),
+    "label_window_s": Param(
+        1.5, "window after touchdown for the observed label (s)", gt=0.0, le=30.0
+    ),
 }
 
 

@@ -19,16 +19,27 @@ TITLE = "Knee and ankle torques"
 NEEDS = ("ingest", "align", "com", "sync", "landings")
 PARAMS = {
     "cutoff_hz": Param(
-        20.0, "low-pass of kinematics and forces alike (-3 dB, Hz; docs/validation.md)"
+        20.0,
+        "low-pass of kinematics and forces alike (-3 dB, Hz; docs/validation.md); 0 = off",
+        ge=0.0,
     ),
     "horizontal_force": Param(
         "com_direction",
         "horizontal GRF: 'com_direction' (from the CoP through the CoM) or 'com_acceleration' (m a_x)",
+        choices=("com_direction", "com_acceleration"),
     ),
-    "phase": Param("absorption", "peaks over 'absorption' (touchdown to lowest CoM) or 'window'"),
-    "window_s": Param(1.0, "with phase = 'window': peaks from touchdown to this time (s)"),
+    "phase": Param(
+        "absorption",
+        "peaks over 'absorption' (touchdown to lowest CoM) or 'window'",
+        choices=("absorption", "window"),
+    ),
+    "window_s": Param(
+        1.0, "with phase = 'window': peaks from touchdown to this time (s)", gt=0.0, le=10.0
+    ),
     "sensitivity_hz": Param(
-        [6.0, 10.0, 15.0, 20.0, 0.0], "cut-offs of the sensitivity table (Hz; 0 = unfiltered)"
+        [6.0, 10.0, 15.0, 20.0, 0.0],
+        "cut-offs of the sensitivity table (Hz; 0 = unfiltered)",
+        ge=0.0,
     ),
 }
 
@@ -53,7 +64,6 @@ def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
     from pipeline.io.atomic import write_csv
     from pipeline.timeseries import TimeSeries
     from pipeline.torque_session import (
-        PHASES,
         landing_curve,
         landing_inputs,
         landing_moments_figure,
@@ -64,13 +74,6 @@ def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
     session, landings = inputs["ingest"].session, inputs["landings"].landings
     if not len(landings.table):
         raise StageSkipped("no landings in this session")
-    if params["phase"] not in PHASES:
-        from pipeline.errors import JumplabError
-
-        raise JumplabError(
-            f"phase = {params['phase']!r}: expected one of {', '.join(PHASES)}",
-            where="[parameters.torque]",
-        )
     com, body = inputs["com"].series, inputs["com"].body
     gap_params = com.info["com_parameters"]
     raw = grid_joints(

@@ -16,8 +16,10 @@ if TYPE_CHECKING:
 
 TITLE = "Leg stiffness (Table 1, Fig. 3)"
 PARAMS = {
-    "n_boot": Param(200, "bootstrap resamples over jumps for the confidence intervals"),
-    "seed": Param(0, "seed of the bootstrap"),
+    "n_boot": Param(
+        200, "bootstrap resamples over jumps for the confidence intervals", ge=0, le=100_000
+    ),
+    "seed": Param(0, "seed of the bootstrap", ge=0, lt=2**32),
 }
 CAPTION = (
     "Leg stiffness after touchdown, mean ± SD over the vertical jumps, and stiffness against "

@@ -15,9 +15,11 @@ if TYPE_CHECKING:
 TITLE = "Landing clusters and model vs experiment (Fig. 4)"
 NEEDS = ("stiffness",)
 PARAMS = {
-    "n_clusters": Param(0, "number of K-means clusters; 0 = chosen by silhouette (2-6)"),
-    "seed": Param(0, "K-means random_state"),
-    "min_jumps": Param(6, "fewest uncontrolled forward jumps to cluster"),
+    "n_clusters": Param(
+        0, "number of K-means clusters; 0 = chosen by silhouette (2-6)", ge=0, le=50
+    ),
+    "seed": Param(0, "K-means random_state", ge=0, lt=2**32),
+    "min_jumps": Param(6, "fewest uncontrolled forward jumps to cluster", ge=2, le=100_000),
 }
 CAPTION = (
     "Landing clusters: mean ± SD measured CoM trajectories relative to the ankle against the "

@@ -17,9 +17,11 @@ if TYPE_CHECKING:
 TITLE = "Stable domains (Fig. 5, 8)"
 NEEDS = ("stiffness",)
 PARAMS = {
-    "controllers": Param(list(CONTROLLERS), "control laws simulated"),
-    "grid_n": Param(121, "grid points per axis of the stable domain"),
-    "margin": Param(0.2, "grid margin beyond the landings, as a fraction of their span"),
+    "controllers": Param(list(CONTROLLERS), "control laws simulated", choices=tuple(CONTROLLERS)),
+    "grid_n": Param(121, "grid points per axis of the stable domain", ge=2, le=2001),
+    "margin": Param(
+        0.2, "grid margin beyond the landings, as a fraction of their span", ge=0.0, le=10.0
+    ),
 }
 
 

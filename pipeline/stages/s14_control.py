@@ -16,8 +16,13 @@ if TYPE_CHECKING:
 TITLE = "Treadmill control compared (Fig. 7-10)"
 NEEDS = ("stiffness",)
 PARAMS = {
-    "grid_n": Param(61, "grid points per axis of the boundary overlay"),
-    "margin": Param(0.2, "overlay grid margin beyond the landings, as a fraction of their span"),
+    "grid_n": Param(61, "grid points per axis of the boundary overlay", ge=2, le=2001),
+    "margin": Param(
+        0.2,
+        "overlay grid margin beyond the landings, as a fraction of their span",
+        ge=0.0,
+        le=10.0,
+    ),
 }
 CAPTIONS = {
     "control_simulated": "A typical landing simulated with no control, force compensation and "

@@ -16,7 +16,9 @@ if TYPE_CHECKING:
 TITLE = "Joint torques by control law (Fig. 13)"
 PARAMS = {
     "include": Param(
-        "stable", "landings compared: 'stable' (no recovery step; observed label 1) or 'all'"
+        "stable",
+        "landings compared: 'stable' (no recovery step; observed label 1) or 'all'",
+        choices=("stable", "all"),
     ),
 }
 
@@ -41,10 +43,8 @@ RESULT = TorquesResult
 def run(inputs: dict, params: dict, out: Path) -> TorquesResult:
     import pandas as pd
 
-    from pipeline.errors import JumplabError
     from pipeline.io.atomic import write_csv
     from pipeline.torque_compare import (
-        INCLUDE,
         compare_laws,
         compared_curves,
         compared_landings,
@@ -54,11 +54,6 @@ def run(inputs: dict, params: dict, out: Path) -> TorquesResult:
     )
     from pipeline.torque_session import landing_moments_figure
 
-    if params["include"] not in INCLUDE:
-        raise JumplabError(
-            f"include = {params['include']!r}: expected one of {', '.join(INCLUDE)}",
-            where="[parameters.torques]",
-        )
     results = [r for u in inputs["sessions"] if (r := u.result("torque")) is not None]
     if not results:
         raise StageSkipped("no session produced torques")
