@@ -26,10 +26,16 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
     """Run the session pipeline on SESSION_DIR; outputs under OUT/<subject>/<session>/."""
     from pipeline.engine.lock import output_lock, run_log
     from pipeline.errors import JumplabError
-    from pipeline.runner import check_out_dir, run_session, session_subject
+    from pipeline.runner import (
+        check_out_dir,
+        input_folders,
+        log_unit,
+        run_session,
+        session_subject,
+    )
 
     subject = session_subject(session_dir)
-    check_out_dir(out_dir, [session_dir])
+    check_out_dir(out_dir, input_folders([session_dir], [subject.source]))
     unit_dir = out_dir / subject.id / Path(session_dir).resolve().name
     click.echo(f"jumplab: session {session_dir} -> {unit_dir}", err=True)
     with output_lock(out_dir), run_log(out_dir):
@@ -42,6 +48,7 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
             force=force,
             progress=_echo_outcome,
         )
+        log_unit(result)
     if result.error:
         raise JumplabError(result.error.rstrip("."))
     pdf = _report_pdf(result, "report_session")
@@ -63,12 +70,11 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
 def study(study_toml: Path, out_dir: Path, jobs: int, until, only, force: bool, scheduler) -> None:
     """Run every session of STUDY_TOML, then the study-level stages; outputs under OUT/."""
     from pipeline.errors import JumplabError
-    from pipeline.runner import check_out_dir, run_study
+    from pipeline.runner import run_study
 
-    if not Path(study_toml).is_file():  # before judging --out against its folder
+    if not Path(study_toml).is_file():
         found = "a folder" if Path(study_toml).is_dir() else "nothing"
         raise JumplabError(f"expected a study.toml file, found {found}", path=study_toml)
-    check_out_dir(out_dir, [Path(study_toml).parent])
     quiet = (click.get_current_context().find_root().obj or {}).get("quiet", False)
     with _SessionProgress(quiet) as progress:
         results = run_study(

@@ -8,6 +8,7 @@ what was expected; the CLI prints it and exits with status 2, never a traceback.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 
 class JumplabError(Exception):
@@ -39,3 +40,10 @@ class JumplabError(Exception):
         elif self.where:
             head = f"{self.where}: "
         return f"{head}{self.problem}."
+
+
+def quote(value: Any, limit: int = 80) -> str:
+    """``repr(value)``, cut to about ``limit`` characters: an error sentence quotes a bad
+    value, never a whole 50 MB cell."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 20]}... ({len(text)} characters)"

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import pipeline
-from pipeline.errors import JumplabError
+from pipeline.errors import JumplabError, quote
 from pipeline.io.files import read_input_bytes
 
 SCHEMA_DIR = pipeline.SCHEMA_DIR
@@ -47,9 +47,17 @@ def _schema_problems(data: Any, schema_name: str, path: Path) -> list[JumplabErr
     out = []
     for err in sorted(validator.iter_errors(data), key=lambda e: list(map(str, e.path))):
         where = "field " + ".".join(str(p) for p in err.absolute_path) if err.path else None
+        message = err.message
+        if err.validator == "pattern" and list(err.path)[-1:] == ["id"]:
+            message = (
+                f"id {quote(err.instance)} is not a name: expected letters, digits, '_', '.' "
+                "and '-', not '.' or '..' (it names output folders)"
+            )
+        elif len(message) > 200:  # jsonschema quotes the whole value
+            message = message[:120] + " ... " + message[-60:]
         if err.validator == "additionalProperties" and where is None:
             where = "top level"
-        out.append(JumplabError(err.message, path=path, where=where))
+        out.append(JumplabError(message, path=path, where=where))
     return out
 
 
@@ -123,7 +131,7 @@ def session_problems(
     for key, rel in named:
         target = root / rel
         if not target.is_file():
-            what = "is a folder" if target.is_dir() else "does not exist"
+            what = target_problem(target)
             out.append(JumplabError(f"{rel} {what}", path=path, where=f"field {key}"))
         elif read is not None and key.startswith("files."):
             try:
@@ -151,14 +159,22 @@ def study_problems(data: Any, path: Path) -> list[JumplabError]:
         if isinstance(entry.get("subject"), str) and not (path.parent / entry["subject"]).is_file():
             out.append(
                 JumplabError(
-                    f"{entry['subject']} does not exist",
+                    f"{entry['subject']} {target_problem(path.parent / entry['subject'])}",
                     path=path,
                     where=f"field subjects.{k}.subject",
                 )
             )
         names: dict[str, str] = {}
         for j, rel in enumerate(entry.get("sessions") or []):
-            name = Path(str(rel)).name
+            name = (path.parent / str(rel)).resolve().name  # OUT/<subject>/<name>/
+            if name in ("", ".", ".."):
+                out.append(
+                    JumplabError(
+                        f"{quote(rel)} is not a session folder with a name",
+                        path=path,
+                        where=f"field subjects.{k}.sessions.{j}",
+                    )
+                )
             if name in names:  # outputs go to OUT/<subject>/<session folder name>/
                 out.append(
                     JumplabError(
@@ -194,15 +210,24 @@ def raise_first(problems: list[JumplabError]) -> None:
 
 
 def read_json(path: Path) -> Any:
-    """A JSON manifest (UTF-8, optionally gzip), or a located :class:`JumplabError`."""
+    """A JSON manifest (UTF-8, optionally gzip), or a located :class:`JumplabError`. JSON has
+    no ``NaN`` or ``Infinity`` (Python's reader accepts them): they are refused."""
     try:
-        return json.loads(read_input_bytes(path).decode("utf-8-sig"))
+        text = read_input_bytes(path).decode("utf-8-sig")
+        return json.loads(text, parse_constant=lambda name: _not_a_number(name, text, path))
     except json.JSONDecodeError as err:
         raise JumplabError(
             f"invalid JSON: {err.msg}", path=path, where=f"line {err.lineno}"
         ) from None
     except UnicodeDecodeError:
         raise JumplabError("not UTF-8 text", path=path) from None
+
+
+def _not_a_number(name: str, text: str, path: Path):
+    line = text.count("\n", 0, max(text.find(name), 0)) + 1
+    raise JumplabError(
+        f"{name} is not a JSON number: expected a finite number", path=path, where=f"line {line}"
+    )
 
 
 def read_toml(path: Path) -> dict:
@@ -213,6 +238,13 @@ def read_toml(path: Path) -> dict:
         raise JumplabError(f"invalid TOML: {err}", path=path) from None
     except UnicodeDecodeError:
         raise JumplabError("not UTF-8 text", path=path) from None
+
+
+def target_problem(target: Path) -> str:
+    """Why a named path that is not a regular file cannot be read, in words."""
+    if target.is_dir():
+        return "is a folder"
+    return "is not a regular file" if target.exists() else "does not exist"
 
 
 def find_subject_file(root: Path) -> Path | None:

@@ -23,34 +23,46 @@ from pipeline.engine.chain import StageOutcome, UnitResult, run_chain
 from pipeline.engine.declare import resolve_params, select_stages
 from pipeline.engine.lock import output_lock, run_log
 from pipeline.errors import JumplabError
+from pipeline.manifests import find_subject_file, read_json
 
 log = logging.getLogger("jumplab")
 
 
-def session_input_hashes(session_dir: Path) -> dict[str, str]:
-    """SHA-256 of ``session.json``, the subject file and every recording the manifest names."""
+def unit_input_files(session_dir: Path, subject_file: Path | None = None) -> dict[str, Path]:
+    """Every file a session unit reads, by role, resolved: ``session.json``, the subject file
+    (``subject_file``, else the session's or its parent's ``subject.json``) and every recording
+    and labels file the manifest names, wherever they lie. What cannot be read is left out
+    (the manifest checks report it)."""
     session_dir = Path(session_dir)
     manifest_path = session_dir / "session.json"
-    hashes: dict[str, str] = {}
+    found: dict[str, Path] = {"session.json": manifest_path.resolve()}
+    subject_file = subject_file or find_subject_file(session_dir)
+    if subject_file is not None:
+        found["subject.json"] = Path(subject_file).resolve()
     try:
-        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
-        hashes["session.json"] = file_sha256(manifest_path)
-        files = dict(manifest.get("files") or {})
-        if manifest.get("labels"):
-            files["labels"] = manifest["labels"]
-    except (OSError, ValueError) as err:
-        raise JumplabError(
-            f"cannot read the session manifest ({err})", path=manifest_path
-        ) from None
-    for kind, name in sorted(files.items()):
-        path = session_dir / name
-        if path.is_file():
-            hashes[kind] = file_sha256(path)
-    for candidate in (session_dir / "subject.json", session_dir.parent / "subject.json"):
-        if candidate.is_file():
-            hashes["subject.json"] = file_sha256(candidate)
-            break
-    return hashes
+        manifest = read_json(manifest_path)
+    except JumplabError:
+        return found
+    named = dict(manifest.get("files") or {}) if isinstance(manifest, dict) else {}
+    if isinstance(manifest, dict) and isinstance(manifest.get("labels"), str):
+        named["labels"] = manifest["labels"]
+    for kind, name in named.items():
+        if isinstance(name, str):
+            found[kind] = (session_dir / name).resolve()
+    return found
+
+
+def session_input_hashes(session_dir: Path, subject_file: Path | None = None) -> dict[str, str]:
+    """SHA-256 of every file of :func:`unit_input_files` that exists: the first stage's key,
+    so that a change to any file the unit reads reruns it."""
+    manifest_path = Path(session_dir) / "session.json"
+    try:
+        read_json(manifest_path)
+    except JumplabError as err:
+        raise JumplabError(f"cannot read the session manifest ({err.problem})",
+                           path=manifest_path) from None  # fmt: skip
+    files = unit_input_files(session_dir, subject_file)
+    return {kind: file_sha256(path) for kind, path in sorted(files.items()) if path.is_file()}
 
 
 def session_subject(session_dir: Path):
@@ -60,22 +72,34 @@ def session_subject(session_dir: Path):
     return load_session_manifest(session_dir).subject
 
 
+def input_folders(session_dirs: Sequence[Path], subject_files: Sequence[Path] = ()) -> list[Path]:
+    """The folders a run reads from (resolved): each session folder, and the folder of every
+    file its units read (:func:`unit_input_files`) and of ``subject_files``."""
+    folders = {Path(f).resolve().parent for f in subject_files}
+    for session_dir in session_dirs:
+        folders.add(Path(session_dir).resolve())
+        folders.update(p.parent for p in unit_input_files(session_dir).values())
+    return sorted(folders)
+
+
 def check_out_dir(out_dir: Path, input_dirs: Sequence[Path]) -> None:
-    """Refuse an output folder that is, lies inside or contains an input folder: outputs go to
-    ``OUT/<subject>/<session>/`` and ``OUT/study/``, which could be the input folders themselves
-    (``jumplab run S1/vertical --out .`` from the study folder). Inputs stay clean."""
+    """Refuse an output folder that is, lies inside or contains an input folder (compared
+    resolved, symlinks followed): outputs go to ``OUT/<subject>/<session>/`` and
+    ``OUT/study/``, which could be the input folders themselves (``jumplab run S1/vertical
+    --out .`` from the study folder), and inputs stay clean. ``input_dirs`` is the study's
+    folder and :func:`input_folders`."""
     out = Path(out_dir).resolve()
     for folder in input_dirs:
         src = Path(folder).resolve()
         if out == src or src in out.parents:
             raise JumplabError(
-                "the output folder must not be inside an input folder; choose another --out",
+                f"the output folder must not be inside an input folder ({src}); choose "
+                "another --out",
                 path=out_dir,
             )
         if out in src.parents:
             raise JumplabError(
-                f"the output folder must not contain an input folder ({folder}); choose "
-                "another --out",
+                f"the output folder must not contain an input folder ({src}); choose another --out",
                 path=out_dir,
             )
 
@@ -100,9 +124,10 @@ def run_session(
     else:
         stages, only = select_stages(SESSION_STAGES, until, only)
     session_dir = Path(session_dir)
-    unit = session_dir.name if subject is None else f"{subject.id}/{session_dir.name}"
+    name = session_dir.resolve().name
+    unit = name if subject is None else f"{subject.id}/{name}"
     try:
-        hashes = session_input_hashes(session_dir)
+        hashes = session_input_hashes(session_dir, subject.source if subject else None)
         return run_chain(
             stages,
             out_dir,
@@ -161,11 +186,15 @@ def run_study(
     s_until = until if until in session_names else None
     overrides = {k: v for k, v in study.parameters.items() if k in session_names}
     jobs_args = [
-        (folder, out_dir / subject_id / folder.name, study.subjects[subject_id], overrides)
+        (folder, out_dir / subject_id / folder.resolve().name, study.subjects[subject_id])
+        + (overrides,)
         + (s_until, only, force)
         for subject_id, folders in study.session_dirs.items()
         for folder in folders
     ]
+    sources = [s.source for s in study.subjects.values() if s.source is not None]
+    folders = [d for dirs in study.session_dirs.values() for d in dirs]
+    check_out_dir(out_dir, [Path(study_path).parent, *input_folders(folders, sources)])
     t0 = time.perf_counter()
     with output_lock(out_dir), run_log(out_dir):
         write_resolved_config(
@@ -176,7 +205,7 @@ def run_study(
         results = []
         for result in run_units(_session_job, jobs_args, jobs=jobs, scheduler=scheduler):
             results.append(result)
-            _log_unit(result)
+            log_unit(result)
             if progress:
                 progress(result, len(results), len(jobs_args))
         order = {a[1]: i for i, a in enumerate(jobs_args)}
@@ -195,7 +224,7 @@ def run_study(
                 only=study_only,
                 force=force,
             )
-            _log_unit(study_result)
+            log_unit(study_result)
             if progress:
                 progress(study_result, len(results), len(jobs_args))
             results.append(study_result)
@@ -210,7 +239,8 @@ def _study_selection(study_stages, session_names, until, only):
     return stages, only
 
 
-def _log_unit(result: UnitResult) -> None:
+def log_unit(result: UnitResult) -> None:
+    """The unit's outcomes, and the traceback of every internal error, to the run's log."""
     log.debug("%s", describe(result))
     for o in result.outcomes:
         if o.detail:

@@ -7,6 +7,7 @@ CliRunner, or the ``jumplab`` process itself where signals are involved.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -18,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.synth.study import write_study
-from tests.common import ROOT, invoke
+from tests.common import ROOT, invoke, stage_result, tree_hashes
 
 LOCKED = "another jumplab run is writing to this output folder"
 
@@ -156,3 +157,214 @@ def test_killing_the_main_process_of_a_parallel_study_frees_the_folder(study, tm
         assert main.returncode == 143 and b"terminated (SIGTERM)" in main.stderr.read()
     else:
         assert b"taking over the lock of an earlier run" in again.stderr
+
+
+# -- paths: ids are names, --out never meets an input folder (item 2) --------------------------
+def _edit_json(path: Path, **fields) -> None:
+    data = json.loads(path.read_text(encoding="utf-8"))
+    data.update(fields)
+    path.write_text(json.dumps(data, indent=2), encoding="utf-8")
+
+
+@pytest.mark.parametrize("bad", ["..", "."])
+def test_subject_or_session_id_dot_dot_is_refused(study, tmp_path, bad):
+    folder = study.parent
+    _edit_json(folder / "S1" / "subject.json", id=bad)
+    study.write_text(study.read_text().replace('id = "S1"', f'id = "{bad}"'))
+    for session in ("vertical", "forward_none"):
+        _edit_json(folder / "S1" / session / "session.json", subject=bad)
+    before = tree_hashes(folder)
+    res = invoke("study", study, "--out", tmp_path / "o" / "inner")
+    assert res.exit_code == 2, res.output
+    assert f"id {bad!r} is not a name" in last_line(res), last_line(res)
+    assert not (tmp_path / "o").exists() and tree_hashes(folder) == before
+    _edit_json(folder / "S1" / "vertical" / "session.json", subject="S1", id=bad)
+    res = invoke("validate", folder / "S1" / "vertical")
+    assert res.exit_code == 2 and f"field id: id {bad!r} is not a name" in res.stdout
+
+
+def test_out_inside_a_session_folder_outside_the_study_is_refused(study, tmp_path):
+    """A session reached through ``..`` (raw data kept beside the study folder)."""
+    raw = tmp_path / "raw"
+    shutil.move(study.parent / "S1" / "forward_none", raw / "forward_none")
+    study.write_text(study.read_text().replace('"S1/forward_none"', '"../raw/forward_none"'))
+    (raw / "forward_none" / "subject.json").symlink_to(study.parent / "S1" / "subject.json")
+    before = tree_hashes(raw)
+    for out, problem in [
+        (raw / "forward_none", "must not be inside an input folder"),
+        (raw / "forward_none" / "out", "must not be inside an input folder"),
+        (raw, "must not contain an input folder"),
+    ]:
+        res = invoke("study", study, "--out", out, "--until", "ingest")
+        assert res.exit_code == 2, res.output
+        assert last_line(res).startswith(f"jumplab: error: {out}: the output folder {problem}")
+    assert tree_hashes(raw) == before and not list(raw.rglob(".jumplab.lock"))
+    res = invoke("study", study, "--out", tmp_path / "out", "--until", "ingest")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "out" / "S1" / "forward_none" / "01_ingest").is_dir()
+    assert tree_hashes(raw) == before
+
+
+# -- the cache key hashes every file a unit reads (item 3) -------------------------------------
+def test_subject_file_named_by_the_study_is_in_the_cache_key(study, tmp_path):
+    folder = study.parent
+    (folder / "subjects").mkdir()
+    shutil.move(folder / "S1" / "subject.json", folder / "subjects" / "S1.json")
+    study.write_text(study.read_text().replace('"S1/subject.json"', '"subjects/S1.json"'))
+    out = tmp_path / "out"
+    res = invoke("study", study, "--out", out, "--until", "com")
+    assert res.exit_code == 0, res.output
+    _edit_json(folder / "subjects" / "S1.json", mass_kg=95.0)
+    res = invoke("study", study, "--out", out, "--until", "com")
+    assert res.exit_code == 0, res.output
+    assert "S1/vertical: ingest ran, align ran, com ran" in res.stderr, res.stderr
+    assert stage_result(out / "S1" / "vertical", "ingest").session.subject.mass_kg == 95.0
+    res = invoke("study", study, "--out", out, "--until", "com")
+    assert "S1/vertical: ingest cached, align cached, com cached" in res.stderr, res.stderr
+
+
+# -- readers: tracebacks, wrong parses, impossible spans and coordinates (items 4-6) -----------
+def _kinect(session: Path) -> Path:
+    return session / json.loads((session / "session.json").read_text())["files"]["kinect"]
+
+
+def _insole_lines(session: Path) -> tuple[Path, list[str]]:
+    path = session / "insoles.txt"
+    return path, path.read_text(encoding="utf-8").split("\n")
+
+
+def _first_data_line(lines: list[str]) -> int:
+    return next(k for k, line in enumerate(lines) if not line.startswith("#"))
+
+
+def _validate_problem(path: Path) -> str:
+    res = invoke("validate", path)
+    assert res.exit_code == 2 and "Traceback" not in res.output, res.output
+    problems = [line for line in res.stdout.splitlines() if not line.startswith("warning:")]
+    return problems[0]
+
+
+@pytest.mark.parametrize("key", ["point", "normal"])
+def test_kinect_floor_of_strings_is_a_located_error(study, key):
+    path = _kinect(study.parent / "S1" / "vertical")
+    doc = json.loads(path.read_text())
+    doc["floor"] = {"point": [0, 1, 2], "normal": [0, 1, 0], key: ["a", "b", "c"]}
+    path.write_text(json.dumps(doc))
+    problem = _validate_problem(path)
+    assert problem == f"{path}, field floor: floor.point and floor.normal must be lists of numbers."
+
+
+def _inspect(path: Path) -> dict:
+    res = invoke("inspect", path, "--json")
+    assert res.exit_code == 0 and "Traceback" not in res.output, res.output
+    return json.loads(res.stdout)
+
+
+@pytest.mark.parametrize(
+    ("header", "value"),
+    [("Size", "³"), ("Start timestamp", "²"), ("Start timestamp", "9" * 5000)],
+)
+def test_moticon_header_numbers_that_are_not_ascii_digits_are_ignored(study, header, value):
+    path, lines = _insole_lines(study.parent / "S1" / "vertical")
+    before = _inspect(path)
+    lines = [f"# {header}: {value}" if line.startswith(f"# {header}:") else line for line in lines]
+    path.write_text("\n".join(lines), encoding="utf-8")
+    after = _inspect(path)
+    assert after["streams"] == before["streams"]
+    assert before["insole_size"] == 6
+    assert after["insole_size"] == (None if header == "Size" else 6)
+
+
+def test_moticon_line_separator_in_notes_keeps_the_header(study):
+    path, lines = _insole_lines(study.parent / "S1" / "vertical")
+    before = _inspect(path)
+    lines = ["# Notes: before\u2028after" if x.startswith("# Notes:") else x for x in lines]
+    path.write_text("\n".join(lines), encoding="utf-8")
+    assert _inspect(path)["streams"] == before["streams"]
+
+
+def test_moticon_number_with_underscores_is_refused(study):
+    path, lines = _insole_lines(study.parent / "S1" / "vertical")
+    k = _first_data_line(lines)
+    fields = lines[k].split("\t")
+    fields[1] = "3_7_5"
+    lines[k] = "\t".join(fields)
+    path.write_text("\n".join(lines), encoding="utf-8")
+    problem = _validate_problem(path)
+    assert problem == (
+        f"{path}, line {k + 1}: column 'left pressure 1[N/cm²]' holds '3_7_5', expected a number."
+    )
+
+
+def test_belt_number_with_underscores_is_refused(study):
+    path = study.parent / "S1" / "vertical" / "belt.csv"
+    lines = path.read_text().split("\n")
+    lines[1] = "2_9," + lines[1].split(",", 1)[1]
+    path.write_text("\n".join(lines))
+    assert _validate_problem(path) == (
+        f"{path}, line 2: column 'time_s' holds '2_9', expected a number."
+    )
+
+
+def test_insole_row_a_day_later_is_refused_by_the_reader(study, tmp_path):
+    session = study.parent / "S1" / "vertical"
+    path, lines = _insole_lines(session)
+    last = max(k for k, line in enumerate(lines) if line.strip())
+    fields = lines[last].split("\t")
+    fields[0] = "100000000.00"
+    lines[last] = "\t".join(fields)
+    path.write_text("\n".join(lines), encoding="utf-8")
+    expected = f"{path}, line {last + 1}: time 1e+08 s is 1e+08 s after the first row: expected"
+    assert _validate_problem(session).startswith(expected)
+    res = invoke("run", session, "--out", tmp_path / "out")
+    assert res.exit_code == 2 and "internal error" not in res.output, res.output
+    assert f"stage ingest: {expected}" in last_line(res)
+
+
+def _edit_frames(path: Path, change) -> None:
+    doc = json.loads(path.read_text())
+    change(doc["frames"])
+    path.write_text(json.dumps(doc))
+
+
+def test_kinect_frame_years_later_is_refused_by_the_reader(study):
+    session = study.parent / "S1" / "forward_none"  # with a belt log: blame the Kinect file
+    path = _kinect(session)
+
+    def later(frames):
+        frames[-1]["timestamp_usec"] = frames[-2]["timestamp_usec"] + 10**15
+
+    _edit_frames(path, later)
+    problem = _validate_problem(session)
+    assert problem.startswith(f"{path}, frame ") and "s after the first frame: expected" in problem
+
+
+def test_kinect_joint_far_away_is_refused_by_the_reader(study):
+    session = study.parent / "S1" / "vertical"
+    path = _kinect(session)
+    hit = {}
+
+    def far(frames):
+        for i, frame in enumerate(frames):
+            if frame["bodies"]:
+                frame["bodies"][0]["joint_positions"][7][0] = 1e300  # WRIST_LEFT
+                hit["frame"] = i
+                return
+
+    _edit_frames(path, far)
+    problem = _validate_problem(session)
+    assert problem.startswith(f"{path}, frame {hit['frame']}"), problem
+    assert "WRIST_LEFT is at [1e+300" in problem and "within 100 m of the camera" in problem
+
+
+@pytest.mark.parametrize("value", ["NaN", "Infinity", "-Infinity", "1e6"])
+def test_clock_offset_not_finite_or_absurd_is_a_manifest_error(study, tmp_path, value):
+    session = study.parent / "S1" / "vertical"
+    manifest = session / "session.json"
+    text = manifest.read_text().replace('"clock_offset_s": null', f'"clock_offset_s": {value}')
+    manifest.write_text(text)
+    problem = _validate_problem(session)
+    assert problem.startswith(f"{manifest}, "), problem
+    assert "clock_offset_s" in problem or "not a JSON number" in problem, problem
+    res = invoke("run", session, "--out", tmp_path / "out")
+    assert res.exit_code == 2 and last_line(res) == f"jumplab: error: {problem}"

@@ -76,8 +76,11 @@ def run_stage(
     :class:`JumplabError` (``--only`` of a later stage needs this one up to date).
     """
     folder = unit_dir / stage.folder
-    unit_dir.mkdir(parents=True, exist_ok=True)
-    store.recover(folder)
+    try:
+        unit_dir.mkdir(parents=True, exist_ok=True)
+        store.recover(folder)
+    except OSError as err:
+        raise write_error(err, folder) from None
     key = cache.stage_key(stage.name, params, upstream_keys)
     if not force or cached_only:
         with contextlib.suppress(KeyError):
@@ -88,33 +91,55 @@ def run_stage(
             f"stage {stage.name!r} has no up-to-date output for {unit}; run without --only first",
             path=folder,
         )
-    tmp = store.new_temporary(folder)
+    try:
+        tmp = store.new_temporary(folder)
+    except OSError as err:
+        raise write_error(err, folder) from None
     t0 = time.perf_counter()
     try:
         result = stage.run(inputs, dict(params), tmp)
         _check_result(stage, result)
+        seconds = time.perf_counter() - t0
+        provenance = {
+            "key": key,
+            "stage": stage.name,
+            "unit": unit,
+            "params": dict(params),
+            "upstream": dict(upstream_keys),
+            "code": cache.code_version(),
+            "versions": cache.package_versions(),
+            "seconds": round(seconds, 3),
+        }
+        cache.write_result(tmp, result, provenance)
+        store.swap_in(tmp, folder)
     except StageSkipped as skip:
         store.discard(tmp)
         return StageOutcome(stage.name, unit, "skipped", reason=str(skip), key=key)
+    except OSError as err:
+        store.discard(tmp)
+        if not _under(err, unit_dir):
+            raise
+        raise write_error(err, folder) from None
     except BaseException:
         store.discard(tmp)
         raise
-    seconds = time.perf_counter() - t0
-    provenance = {
-        "key": key,
-        "stage": stage.name,
-        "unit": unit,
-        "params": dict(params),
-        "upstream": dict(upstream_keys),
-        "code": cache.code_version(),
-        "versions": cache.package_versions(),
-        "seconds": round(seconds, 3),
-    }
-    cache.write_result(tmp, result, provenance)
-    store.swap_in(tmp, folder)
     return StageOutcome(
         stage.name, unit, "ran", seconds=seconds, key=key, result=result, folder=folder
     )
+
+
+def write_error(err: OSError, folder: Path) -> JumplabError:
+    """A failure to write under the output folder as one sentence: the path and the OS's
+    reason (a full disk, a read-only folder, ...)."""
+    return JumplabError(f"cannot write ({err.strerror or err})", path=err.filename or folder)
+
+
+def _under(err: OSError, unit_dir: Path) -> bool:
+    """Whether ``err`` concerns a path under ``unit_dir`` (or names none: a write to an open
+    file, such as a full disk while pickling)."""
+    if not err.filename:
+        return True
+    return Path(unit_dir).resolve() in Path(err.filename).resolve().parents
 
 
 def _check_result(stage: Stage, result: Any) -> None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any
 
-from pipeline.errors import JumplabError
+from pipeline.errors import JumplabError, quote
 
 LEVELS = ("session", "study")
 
@@ -178,15 +178,9 @@ def parameter_problems(
                 problem = param.problem(value)
             if problem:
                 out.append(
-                    JumplabError(f"{key} = {_quote(value)}: {problem}", path=path, where=where)
+                    JumplabError(f"{key} = {quote(value)}: {problem}", path=path, where=where)
                 )
     return out
-
-
-def _quote(value: Any, limit: int = 80) -> str:
-    """``repr(value)`` cut to about ``limit`` characters."""
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _kind(value: Any) -> str:

@@ -129,8 +129,11 @@ def run_log(out_dir: Path):
     """Log everything of this run (debug level, tracebacks included) to OUT/logs/run-*.log."""
     stamp = datetime.datetime.now(datetime.UTC).strftime("%Y%m%dT%H%M%SZ")
     folder = Path(out_dir) / LOG_FOLDER
-    folder.mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(folder / f"run-{stamp}-{os.getpid()}.log", encoding="utf-8")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        handler = logging.FileHandler(folder / f"run-{stamp}-{os.getpid()}.log", encoding="utf-8")
+    except OSError as err:
+        raise JumplabError(f"cannot write the run log ({err.strerror})", path=folder) from None
     handler.setLevel(logging.DEBUG)
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     previous = log.level

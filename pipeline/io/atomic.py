@@ -1,7 +1,9 @@
 """Atomic outputs: write to a temporary name in the same folder, then rename.
 
 A reader of the destination sees either the previous complete file or the new complete file,
-never a partial one, even if the process is killed mid-write.
+never a partial one, even if the process is killed mid-write. A failure to write (a full
+disk, a read-only folder) is a :class:`~pipeline.errors.JumplabError` naming the file and the
+OS's reason, and leaves no temporary file.
 """
 
 from __future__ import annotations
@@ -18,8 +20,11 @@ from typing import IO
 def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
     """Open a temporary file beside ``path``; on clean exit fsync it and rename onto ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise _cannot_write(err, path) from None
     os.close(fd)
     os.chmod(tmp, 0o666 & ~current_umask())  # mkstemp makes 0600; outputs get ordinary permissions
     try:
@@ -28,10 +33,22 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as err:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        if err.filename not in (None, tmp, str(path)):
+            raise  # not this file's write: the caller's problem
+        raise _cannot_write(err, path) from None
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _cannot_write(err: OSError, path: Path):
+    from pipeline.errors import JumplabError
+
+    return JumplabError(f"cannot write the file ({err.strerror or err})", path=path)
 
 
 def current_umask() -> int:

@@ -21,6 +21,7 @@ import numpy as np
 
 from pipeline.errors import JumplabError
 from pipeline.io.channels import JOINT_NAMES
+from pipeline.io.files import MAX_COORDINATE_M
 
 MISSPELLINGS = {"SPINE_NAVAL": "SPINE_NAVEL"}
 CONFIDENCE_MEDIUM = 2
@@ -105,9 +106,10 @@ class FrameCollector:
     :class:`JumplabError` naming ``path`` and the frame.
     """
 
-    def __init__(self, path: Path, n_joints: int):
+    def __init__(self, path: Path, names: list[str]):
         self.path = path
-        self.n_joints = n_joints
+        self.names = names
+        self.n_joints = len(names)
         self.time_us: list[int] = []
         self.frame_id: list[int] = []
         self.bodies: list[list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = []
@@ -194,6 +196,15 @@ class FrameCollector:
         if pos.ndim != 2 or pos.shape[1] != 3 or len(pos) == 0 or len(pos) % nj:
             raise JumplabError(
                 f"expected {nj} joint positions of 3 numbers, found shape {list(pos.shape)}",
+                path=self.path,
+                where=where,
+            )
+        far = np.abs(np.where(np.isnan(pos), 0.0, pos)) > 1000.0 * MAX_COORDINATE_M
+        if far.any():
+            j = int(np.argwhere(far)[0][0])
+            raise JumplabError(
+                f"{self.names[j % nj]} is at {pos[j].tolist()} mm: expected joint positions "
+                f"within {MAX_COORDINATE_M:g} m of the camera",
                 path=self.path,
                 where=where,
             )

@@ -24,7 +24,11 @@ from pipeline.errors import JumplabError
 from pipeline.io.body_collect import FrameCollector, joint_order, normalise_floor
 from pipeline.io.body_track import choose_chain, resolve_ambiguous
 from pipeline.io.channels import JOINT_NAMES
-from pipeline.io.files import first_not_increasing
+from pipeline.io.files import (
+    MAX_SPAN_S,
+    first_beyond_span,
+    first_not_increasing,
+)
 from pipeline.io.gaps import counter_gap_places, gap_warnings
 from pipeline.timeseries import TimeSeries
 
@@ -58,7 +62,7 @@ class FrameAccumulator:
     def __init__(self, source: Path, top: dict):
         self.source, self.top = Path(source), top
         self.names = joint_order(top.get("joint_names"), self.source)
-        self.collector = FrameCollector(self.source, len(self.names))
+        self.collector = FrameCollector(self.source, self.names)
 
     def add(self, frame: Any) -> None:
         self.collector.add(frame)
@@ -120,6 +124,14 @@ def _build(
             f"{col.time_us[i]}): timestamps must increase",
             path=path,
             where=f"frame {i} (t = {time_s[i]:.6f} s)",
+        )
+    i = first_beyond_span(time_s)
+    if i is not None:
+        raise JumplabError(
+            f"timestamp_usec {col.time_us[i]} is {time_s[i] - time_s[0]:.3g} s after the first "
+            f"frame: expected a recording shorter than {MAX_SPAN_S:g} s (a damaged timestamp?)",
+            path=path,
+            where=f"frame {i}",
         )
     frame_id = np.asarray(col.frame_id, dtype=np.int64)
     i = first_not_increasing(frame_id)
@@ -229,9 +241,19 @@ def _build(
         "followed_body_ids": chain,
         "frame_id_gaps": gaps,
         "camera_calibration": calib if isinstance(calib, dict) else None,
-        "floor": normalise_floor(top.get("floor")) or col.floor,
+        "floor": _top_floor(path, top) or col.floor,
         "confidence_in_file": col.has_confidence,
         "recording": extras,
         "warnings": warnings,
     }
     return TimeSeries(time_s, data, units, [], info)
+
+
+def _top_floor(path: Path, top: dict) -> dict | None:
+    """The top-level ``floor`` record, normalised; a located error when it holds no numbers."""
+    try:
+        return normalise_floor(top.get("floor"))
+    except (TypeError, ValueError):
+        raise JumplabError(
+            "floor.point and floor.normal must be lists of numbers", path=path, where="field floor"
+        ) from None

@@ -22,6 +22,11 @@ from pipeline.errors import JumplabError
 MAX_ABS_VALUE = 1e9
 """Largest magnitude a number in a text recording may have (any unit); beyond it, or infinite,
 it is damage, not a measurement (:func:`first_implausible`)."""
+MAX_SPAN_S = 86_400.0
+"""Longest time span a recording may cover (s, one day); a longer one is a damaged time
+column, refused before any stage allocates a grid for it (:func:`first_beyond_span`)."""
+MAX_COORDINATE_M = 100.0
+"""Largest distance of a tracked joint from the camera (m); the Kinect sees up to ~6 m."""
 GZIP_MAGIC = b"\x1f\x8b"
 MCAP_MAGIC = b"\x89MCAP"
 """The first bytes of an MCAP file (docs/formats.md "MCAP recordings")."""
@@ -37,6 +42,20 @@ def first_implausible(values: np.ndarray) -> tuple[int, int] | None:
     return int(r), int(c)
 
 
+def strict_float(text: str) -> float:
+    """``float(text)`` for ASCII decimal text only: Python's ``float`` also reads ``3_7_5`` as
+    375 and non-ASCII digits, which no recording writes. Raises ValueError."""
+    if "_" in text or not text.isascii():
+        raise ValueError(text)
+    return float(text)
+
+
+def first_beyond_span(time: np.ndarray) -> int | None:
+    """Index of the first time (s) more than ``MAX_SPAN_S`` after the first; None if none."""
+    bad = np.flatnonzero(np.abs(time - time[0]) > MAX_SPAN_S) if len(time) else []
+    return int(bad[0]) if len(bad) else None
+
+
 def first_not_increasing(values: np.ndarray) -> int | None:
     """Index of the first entry of a 1-D array not greater than the one before it; None when
     every entry is (a NaN compares as neither)."""
@@ -45,7 +64,8 @@ def first_not_increasing(values: np.ndarray) -> int | None:
 
 
 def check_text_time(time: np.ndarray, path: Path, first_line: int) -> None:
-    """Raise a located :class:`JumplabError` unless ``time`` (s) is filled and increasing.
+    """Raise a located :class:`JumplabError` unless ``time`` (s) is filled, increasing and
+    spans at most ``MAX_SPAN_S``.
 
     ``first_line`` is the file line number of ``time[0]``; rows follow one per line.
     """
@@ -60,6 +80,14 @@ def check_text_time(time: np.ndarray, path: Path, first_line: int) -> None:
             path=path,
             where=f"line {first_line + r}",
         )
+    r = first_beyond_span(time)
+    if r is not None:
+        raise JumplabError(
+            f"time {time[r]:g} s is {time[r] - time[0]:.3g} s after the first row: expected a "
+            f"recording shorter than {MAX_SPAN_S:g} s (a damaged time column?)",
+            path=path,
+            where=f"line {first_line + r}",
+        )
 
 
 def check_input_file(path: str | Path) -> Path:
@@ -69,6 +97,8 @@ def check_input_file(path: str | Path) -> Path:
         raise JumplabError("no such file", path=path)
     if path.is_dir():
         raise JumplabError("is a folder, expected a file", path=path)
+    if not path.is_file():  # a FIFO, a device (/dev/zero), a socket
+        raise JumplabError("not a regular file", path=path)
     if path.stat().st_size == 0:
         raise JumplabError("the file is empty", path=path)
     return path

@@ -37,6 +37,7 @@ _FRAMES_KEY = b'\n    "frames": ['
 _FRAME_START = b"\n        {"
 _FRAME_SEP = b"\n        },\n        {"
 _FRAMES_END = b"\n        }\n    ]"
+_BOM = b"\xef\xbb\xbf"
 
 
 def _fast_frames(path: Path) -> Iterator[dict | None]:
@@ -66,7 +67,8 @@ def _fast_frames(path: Path) -> Iterator[dict | None]:
             return
         rest = start + 1 if first[:1] == b"]" else end + len(frames_end)
         try:
-            top = orjson.loads(bytes(buf[:key]) + b'\n    "frames": []' + bytes(buf[rest:]))
+            head = bytes(buf[:key]).removeprefix(_BOM)
+            top = orjson.loads(head + b'\n    "frames": []' + bytes(buf[rest:]))
         except orjson.JSONDecodeError:
             top = None
         yield top if isinstance(top, dict) else None
@@ -95,6 +97,8 @@ class _Irregular(Exception):
 def _load_document(path: Path) -> dict:
     """Parse the whole JSON document (general path), with a located error."""
     data = read_input_bytes(path)
+    if data[:3] == _BOM:  # a UTF-8 byte-order mark, as some editors write
+        data = data[3:]
     try:
         doc = orjson.loads(data)
     except orjson.JSONDecodeError as err:

@@ -27,16 +27,19 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.constants import STANDARD_GRAVITY_MPS2
-from pipeline.errors import JumplabError
+from pipeline.errors import JumplabError, quote
 from pipeline.io.atomic import write_text
 from pipeline.io.channels import side_units
-from pipeline.io.files import check_text_time, first_implausible, read_input_bytes
+from pipeline.io.files import check_text_time, first_implausible, read_input_bytes, strict_float
 from pipeline.io.gaps import empty_rows_warning, gap_warnings
 from pipeline.timeseries import Event, TimeSeries
 
 SIDES = ("left", "right")
 XYZ = ("X", "Y", "Z")
 TIME_FORMAT = "%d.%m.%Y %H:%M:%S.%f"
+_DIGITS = re.compile(r"[0-9]{1,18}")
+"""A header integer (size, start timestamp in ms): ASCII digits that fit in 64 bits (not
+``str.isdigit``, which is true for '³')."""
 
 INSOLE_SIZE_ANCHOR = 6
 INSOLE_ANCHOR_M = (0.0975, 0.2742)
@@ -109,7 +112,7 @@ def read_moticon(path: str | Path) -> TimeSeries:
     except UnicodeDecodeError as err:
         line = raw[: err.start].count(b"\n") + 1
         raise JumplabError("not UTF-8 text", path=path, where=f"line {line}") from None
-    lines = text.splitlines()
+    lines = [line.removesuffix("\r") for line in text.split("\n")]  # not splitlines(): U+2028
     n_head = 0
     while n_head < len(lines) and lines[n_head].startswith("#"):
         n_head += 1
@@ -125,7 +128,9 @@ def read_moticon(path: str | Path) -> TimeSeries:
     col_line = f"line {n_head}"
     index = {name: k for k, name in enumerate(columns)}
     if "time" not in index:
-        raise JumplabError("no 'time' column", path=path, where=col_line)
+        found = next((d for d in (";", ",", "|") if d in lines[n_head - 1]), None)
+        hint = f": the column line is separated by {found!r}, expected tabs" if found else ""
+        raise JumplabError(f"no 'time' column{hint}", path=path, where=col_line)
     sides = [s for s in SIDES if f"{s} pressure 1[N/cm²]" in index]
     if not sides:
         raise JumplabError("no left or right insole columns", path=path, where=col_line)
@@ -158,7 +163,7 @@ def read_moticon(path: str | Path) -> TimeSeries:
                 where=f"line {n_head + r + 1}",
             )
         try:
-            values[r, numeric] = [float(fields[k]) if fields[k] else nan for k in numeric]
+            values[r, numeric] = [strict_float(fields[k]) if fields[k] else nan for k in numeric]
         except ValueError:
             bad = next(k for k in numeric if fields[k] and not _is_float(fields[k]))
             hint = (
@@ -167,7 +172,7 @@ def read_moticon(path: str | Path) -> TimeSeries:
                 else ""
             )
             raise JumplabError(
-                f"column {columns[bad]!r} holds {fields[bad]!r}, expected a number{hint}",
+                f"column {quote(columns[bad])} holds {quote(fields[bad])}, expected a number{hint}",
                 path=path,
                 where=f"line {n_head + r + 1}",
             ) from None
@@ -241,7 +246,7 @@ def read_moticon(path: str | Path) -> TimeSeries:
         start_iso = datetime.strptime(start, TIME_FORMAT).isoformat(timespec="milliseconds")
     except ValueError:
         if start:
-            warnings.append(f"start time {start!r} not in the format dd.mm.yyyy HH:MM:SS.fff")
+            warnings.append(f"start time {quote(start)} not in the format dd.mm.yyyy HH:MM:SS.fff")
         start_iso = None
     stamp = header.get("start timestamp")
     serials = dict(re.findall(r"(Left|Right)\s+(\S+?)(?:,|$)", header.get("sensor insoles", "")))
@@ -250,11 +255,11 @@ def read_moticon(path: str | Path) -> TimeSeries:
     info = {
         "sides": sides,
         "start_time": start_iso,
-        "start_timestamp_ms": int(stamp) if stamp and stamp.isdigit() else None,
+        "start_timestamp_ms": int(stamp) if stamp and _DIGITS.fullmatch(stamp) else None,
         "duration_s": duration if duration is not None else float(time[-1] - time[0]),
         "serial_left": serials.get("Left"),
         "serial_right": serials.get("Right"),
-        "insole_size": int(size_text) if size_text.isdigit() else None,
+        "insole_size": int(size_text) if _DIGITS.fullmatch(size_text) else None,
         "recording_type": header.get("recording type"),
         "name": header.get("name"),
         "notes": header.get("notes"),
@@ -267,7 +272,7 @@ def read_moticon(path: str | Path) -> TimeSeries:
 
 def _is_float(text: str) -> bool:
     try:
-        float(text)
+        strict_float(text)
     except ValueError:
         return False
     return True

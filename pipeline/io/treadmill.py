@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.errors import JumplabError
+from pipeline.errors import JumplabError, quote
 from pipeline.io.atomic import write_text
-from pipeline.io.files import check_text_time, first_implausible, read_input_bytes
+from pipeline.io.files import check_text_time, first_implausible, read_input_bytes, strict_float
 from pipeline.io.gaps import empty_rows_warning, gap_warnings
 from pipeline.timeseries import TimeSeries
 
@@ -98,10 +98,10 @@ def read_treadmill_csv(path: str | Path) -> TimeSeries:
         for j, (k, factor) in enumerate(cols):
             cell = row[k].strip()
             try:
-                values[r, j] = float(cell) * factor if cell else math.nan
+                values[r, j] = strict_float(cell) * factor if cell else math.nan
             except ValueError:
                 raise JumplabError(
-                    f"column {rows[0][k]!r} holds {cell!r}, expected a number",
+                    f"column {quote(rows[0][k])} holds {quote(cell)}, expected a number",
                     path=path,
                     where=f"line {line}",
                 ) from None
@@ -111,7 +111,8 @@ def read_treadmill_csv(path: str | Path) -> TimeSeries:
     if huge is not None:
         r, j = huge
         raise JumplabError(
-            f"column {rows[0][cols[j][0]]!r} holds {rows[r + 1][cols[j][0]].strip()!r}, expected "
+            f"column {quote(rows[0][cols[j][0]])} holds {quote(rows[r + 1][cols[j][0]].strip())}, "
+            "expected "
             "a finite number of plausible size",
             path=path,
             where=f"line {r + 2}",
