@@ -368,3 +368,119 @@ def test_clock_offset_not_finite_or_absurd_is_a_manifest_error(study, tmp_path, 
     assert "clock_offset_s" in problem or "not a JSON number" in problem, problem
     res = invoke("run", session, "--out", tmp_path / "out")
     assert res.exit_code == 2 and last_line(res) == f"jumplab: error: {problem}"
+
+
+# -- write failures under --out (item 8), the run's log (item 9) ------------------------------
+def _limit_file_size(limit_bytes: int):
+    def apply():
+        import resource
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+
+    return apply
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics")
+def test_a_write_that_fails_is_one_sentence_and_leaves_no_debris(study, tmp_path):
+    """A full disk, as the file-size limit makes it: the result file cannot be written."""
+    out = tmp_path / "out"
+    session = study.parent / "S1" / "vertical"
+    done = subprocess.run(
+        _jumplab("run", session, "--out", out, "--until", "ingest"),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        preexec_fn=_limit_file_size(256 * 1024),
+    )
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
+    folder = out / "S1" / "vertical" / "01_ingest"
+    assert done.stderr.strip().splitlines()[-1] == (
+        f"jumplab: error: stage ingest: {folder}: cannot write (File too large)."
+    ), done.stderr
+    assert "internal error" not in done.stderr
+    assert not list(out.rglob(".*.tmp-*")) and not folder.exists()
+    assert not (out / ".jumplab.lock").exists()
+
+
+def test_a_unit_folder_in_the_way_is_one_sentence(study, tmp_path):
+    out = tmp_path / "out"
+    (out / "S1").mkdir(parents=True)
+    (out / "S1" / "vertical").write_text("in the way\n")
+    res = invoke("run", study.parent / "S1" / "vertical", "--out", out, "--until", "ingest")
+    assert res.exit_code == 2 and "internal error" not in res.output, res.output
+    assert last_line(res).startswith(f"jumplab: error: stage ingest: {out / 'S1' / 'vertical'}")
+    assert "cannot write (" in last_line(res)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_unit_folder_is_one_sentence(study, tmp_path):
+    out = tmp_path / "out"
+    unit = out / "S1" / "vertical"
+    unit.mkdir(parents=True)
+    unit.chmod(0o555)
+    try:
+        res = invoke("run", study.parent / "S1" / "vertical", "--out", out, "--until", "ingest")
+    finally:
+        unit.chmod(0o755)
+    assert res.exit_code == 2 and "internal error" not in res.output, res.output
+    assert "cannot write (Permission denied)" in last_line(res)
+
+
+def test_jumplab_run_logs_what_it_did(study, tmp_path):
+    out = tmp_path / "out"
+    res = invoke("run", study.parent / "S1" / "vertical", "--out", out, "--until", "sync")
+    assert res.exit_code == 0, res.output
+    (log_file,) = (out / "logs").glob("run-*.log")
+    text = log_file.read_text(encoding="utf-8")
+    assert "S1/vertical: ingest ran, align ran, com ran, sync ran" in text, text
+
+
+# -- error sentences quote at most ~80 characters of a bad value (item 10) ---------------------
+def test_a_huge_bad_cell_is_quoted_short(study):
+    path, lines = _insole_lines(study.parent / "S1" / "vertical")
+    k = _first_data_line(lines)
+    fields = lines[k].split("\t")
+    fields[3] = "x" * 5_000_000
+    lines[k] = "\t".join(fields)
+    path.write_text("\n".join(lines), encoding="utf-8")
+    problem = _validate_problem(path)
+    assert len(problem) < 250, len(problem)
+    assert problem.startswith(f"{path}, line {k + 1}: column 'left pressure 3[N/cm²]' holds 'xxx")
+    assert "(5000002 characters), expected a number." in problem
+
+
+# -- lesser: BOM, files that are not regular, another delimiter --------------------------------
+def test_kinect_json_with_a_utf8_bom_is_read(study):
+    path = _kinect(study.parent / "S1" / "vertical")
+    before = _inspect(path)
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert _inspect(path)["streams"] == before["streams"]
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+def test_a_named_file_that_is_not_regular_is_said_so(study, kind):
+    session = study.parent / "S1" / "vertical"
+    target = session / "insoles.txt"
+    target.unlink()
+    if kind == "fifo":
+        os.mkfifo(target)
+    else:
+        target.symlink_to("/dev/zero")
+    problem = _validate_problem(session)
+    assert (
+        problem == f"{session / 'session.json'}, field files.insoles: insoles.txt is not a "
+        "regular file."
+    )
+    res = invoke("validate", target)
+    assert res.exit_code == 2 and res.stdout.splitlines()[0] == f"{target}: not a regular file."
+
+
+def test_moticon_export_with_semicolons_names_the_delimiter(study):
+    path, lines = _insole_lines(study.parent / "S1" / "vertical")
+    lines = [line.replace("\t", ";") for line in lines]
+    path.write_text("\n".join(lines), encoding="utf-8")
+    problem = _validate_problem(path)
+    assert problem.endswith(
+        "no 'time' column: the column line is separated by ';', expected tabs."
+    ), problem

@@ -47,7 +47,7 @@ class Param:
         if self.choices is not None:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         bounds = [
-            f"{op} {v:g}"
+            f"{op} {v}" if isinstance(v, int) else f"{op} {v:g}"
             for op, v in ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt))
             if v is not None
         ]
