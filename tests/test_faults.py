@@ -46,14 +46,14 @@ def last_line(res) -> str:
 @pytest.mark.parametrize(
     ("table", "problem"),
     [
-        ("[parameters.com]\ncutoff_hz = -6", "key cutoff_hz: cutoff_hz = -6: expected >= 0"),
-        ("[parameters.com]\nmax_gap_s = nan", "max_gap_s = nan: a finite number is expected"),
-        ("[parameters.sync]\nmax_offset_s = inf", "max_offset_s = inf: a finite number is"),
-        ("[parameters.domain]\ngrid_n = 1", "key grid_n: grid_n = 1: expected >= 2 and <= 2001"),
-        ("[parameters.torque]\nwindow_s = -1", "window_s = -1: expected > 0 and <= 10"),
-        ("[parameters.torque]\nphase = 'peak'", "phase = 'peak': expected one of 'absorption',"),
-        ("[parameters.domain]\ncontrollers = ['none', 'pid']", "expected one of 'none', "),
-        ('[parameters.com]\ncutoff_hz = "six"', "cutoff_hz = 'six': must be a number like its"),
+        ("[parameters.com]\ncutoff_hz = -6", "key cutoff_hz: cutoff_hz = -6 must be >= 0"),
+        ("[parameters.com]\nmax_gap_s = nan", "max_gap_s = nan must be a finite number"),
+        ("[parameters.sync]\nmax_offset_s = inf", "max_offset_s = inf must be a finite number"),
+        ("[parameters.domain]\ngrid_n = 1", "key grid_n: grid_n = 1 must be >= 2 and <= 2001"),
+        ("[parameters.torque]\nwindow_s = -1", "window_s = -1 must be > 0 and <= 10"),
+        ("[parameters.torque]\nphase = 'peak'", "phase = 'peak' must be one of 'absorption',"),
+        ("[parameters.domain]\ncontrollers = ['none', 'pid']", "must be one of 'none', "),
+        ('[parameters.com]\ncutoff_hz = "six"', "cutoff_hz = 'six' must be a number like its"),
         ("[parameters.com]\ncutof_hz = 5.0", "stage 'com' has no parameter 'cutof_hz'"),
     ],
 )
@@ -484,3 +484,18 @@ def test_moticon_export_with_semicolons_names_the_delimiter(study):
     assert problem.endswith(
         "no 'time' column: the column line is separated by ';', expected tabs."
     ), problem
+
+
+def test_mcap_channel_far_beyond_the_others_is_refused_by_the_reader(study, tmp_path):
+    from dataclasses import replace
+
+    from pipeline.io.mcap_io import write_mcap
+    from pipeline.io.treadmill import read_treadmill_csv
+
+    belt = read_treadmill_csv(study.parent / "S1" / "vertical" / "belt.csv")
+    time = belt.time.copy()
+    time[-1] = 1e8
+    path = write_mcap(tmp_path / "session.mcap", treadmill=replace(belt, time=time))
+    problem = _validate_problem(path)
+    assert problem.startswith(f"{path}, /treadmill/belt message {len(time)}: time_s 1e+08 s is")
+    assert "expected a recording shorter than 86400 s" in problem

@@ -40,7 +40,7 @@ class Param:
     def __post_init__(self) -> None:
         problem = self.problem(self.default)
         if problem:
-            raise ValueError(f"the default {self.default!r} is outside its range: {problem}")
+            raise ValueError(f"the default {self.default!r} must be {problem}")
 
     def allowed(self) -> str:
         """The allowed values in words, e.g. ``"a finite number > 0 and <= 30"``."""
@@ -54,23 +54,24 @@ class Param:
         return " and ".join(bounds)
 
     def problem(self, value: Any) -> str | None:
-        """Why ``value`` (already of the default's kind) is not allowed, or None."""
+        """What ``value`` (already of the default's kind) must be instead ("a finite number",
+        ">= 0"), or None when it is allowed."""
         items = value if isinstance(value, list) else [value]
         for item in items:
             if isinstance(item, bool):
                 continue
             if isinstance(item, int | float):
                 if not math.isfinite(item):
-                    return "a finite number is expected"
+                    return "a finite number"
                 if (
                     (self.ge is not None and not item >= self.ge)
                     or (self.gt is not None and not item > self.gt)
                     or (self.le is not None and not item <= self.le)
                     or (self.lt is not None and not item < self.lt)
                 ):
-                    return f"expected {self.allowed()}"
+                    return self.allowed()
             elif isinstance(item, str) and self.choices is not None and item not in self.choices:
-                return f"expected {self.allowed()}"
+                return self.allowed()
         return None
 
 
@@ -173,12 +174,14 @@ def parameter_problems(
                 continue
             param = declared[key]
             if not _same_kind(param.default, value):
-                problem = f"must be {_kind(param.default)} like its default {param.default!r}"
+                problem = f"{_kind(param.default)} like its default {param.default!r}"
             else:
                 problem = param.problem(value)
             if problem:
                 out.append(
-                    JumplabError(f"{key} = {quote(value)}: {problem}", path=path, where=where)
+                    JumplabError(
+                        f"{key} = {quote(value)} must be {problem}", path=path, where=where
+                    )
                 )
     return out
 

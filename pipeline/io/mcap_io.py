@@ -41,7 +41,13 @@ from pipeline.errors import JumplabError
 from pipeline.io.atomic import atomic_open
 from pipeline.io.body_frames import FrameAccumulator, timeseries_to_frames
 from pipeline.io.channels import side_units
-from pipeline.io.files import MCAP_MAGIC, first_not_increasing, open_input
+from pipeline.io.files import (
+    MAX_SPAN_S,
+    MCAP_MAGIC,
+    first_beyond_span,
+    first_not_increasing,
+    open_input,
+)
 from pipeline.io.gaps import empty_rows_warning, gap_warnings
 from pipeline.timeseries import Event, TimeSeries
 
@@ -356,10 +362,19 @@ def _with_meta(ts: TimeSeries, top: dict, warnings: list[str]) -> TimeSeries:
 
 
 def _check_increasing(path: Path, t: np.ndarray, topic: str) -> None:
+    """A channel's times (s) must increase and span at most ``MAX_SPAN_S``."""
     i = first_not_increasing(t)
     if i is not None:
         raise JumplabError(
             f"time_s does not increase ({t[i - 1]:g} -> {t[i]:g} s)",
+            path=path,
+            where=f"{topic} message {i + 1}",
+        )
+    i = first_beyond_span(t)
+    if i is not None:
+        raise JumplabError(
+            f"time_s {t[i]:g} s is {t[i] - t[0]:.3g} s after the first message: expected a "
+            f"recording shorter than {MAX_SPAN_S:g} s (a damaged time?)",
             path=path,
             where=f"{topic} message {i + 1}",
         )
