@@ -445,7 +445,7 @@ def test_a_huge_bad_cell_is_quoted_short(study):
     lines[k] = "\t".join(fields)
     path.write_text("\n".join(lines), encoding="utf-8")
     problem = _validate_problem(path)
-    assert len(problem) < 250, len(problem)
+    assert len(problem) - len(str(path)) < 160, problem
     assert problem.startswith(f"{path}, line {k + 1}: column 'left pressure 3[N/cm²]' holds 'xxx")
     assert "(5000002 characters), expected a number." in problem
 
