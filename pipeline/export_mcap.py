@@ -351,18 +351,13 @@ def export_session_mcap(
     return counts
 
 
-def load_session_outputs(session_out_dir: str | Path) -> dict[str, Any]:
-    """Keyword arguments of :func:`export_session_mcap` from a session's output folder.
-
-    Reads the stored result of every session stage and takes: joints and CoM from
-    the ``com`` stage (its series holds the filtered lab-frame joints and ``com_m``); the insoles
-    from ``ingest`` put on the Kinect clock by ``sync`` and into the lab frame
-    (:func:`pipeline.qc.lab_forces`); the belt log from ``ingest``; takeoff, touchdown and
-    settled events from the ``events`` stage's jumps. Optional parts that are missing (no
-    insoles, no sync, no events) are left out.
-    """
+def session_results(
+    session_out_dir: str | Path, required: Sequence[str] = ("com", "ingest")
+) -> dict[str, Any]:
+    """The stored result of every session stage in a session's output folder, by stage name
+    (the loader of every exporter: MCAP, C3D, OpenSim). A ``required`` stage without a result
+    is a :class:`JumplabError` naming the folder and the stages found."""
     from pipeline.engine.chain import stored_results
-    from pipeline.events import with_jump_events
     from pipeline.stages import BY_NAME, SESSION_STAGES
 
     folder = Path(session_out_dir)
@@ -371,7 +366,7 @@ def load_session_outputs(session_out_dir: str | Path) -> dict[str, Any]:
             "expected a session output folder (OUT/<subject>/<session>)", path=folder
         )
     results = stored_results(folder, SESSION_STAGES)
-    for needed in ("com", "ingest"):
+    for needed in required:
         if needed not in results:
             found = ", ".join(sorted(results)) or "none"
             raise JumplabError(
@@ -380,6 +375,22 @@ def load_session_outputs(session_out_dir: str | Path) -> dict[str, Any]:
                 "run `jumplab run` on the session first",
                 path=folder,
             )
+    return results
+
+
+def load_session_outputs(session_out_dir: str | Path) -> dict[str, Any]:
+    """Keyword arguments of :func:`export_session_mcap` from a session's output folder.
+
+    Reads the stored result of every session stage (:func:`session_results`) and takes: joints
+    and CoM from the ``com`` stage (its series holds the filtered lab-frame joints and
+    ``com_m``); the insoles from ``ingest`` put on the Kinect clock by ``sync`` and into the lab
+    frame (:func:`pipeline.qc.lab_forces`); the belt log from ``ingest``; takeoff, touchdown and
+    settled events from the ``events`` stage's jumps. Optional parts that are missing (no
+    insoles, no sync, no events) are left out.
+    """
+    from pipeline.events import with_jump_events
+
+    results = session_results(session_out_dir)
     com = results["com"].series
     session = results["ingest"].session
     forces = None
