@@ -180,24 +180,36 @@ def landing_inputs(
     n0 = int(round(-WINDOW_START_S * GRID_RATE_HZ))
     n1 = int(round(WINDOW_STOP_S * GRID_RATE_HZ))
     rel = np.arange(-n0 - n_pad, n1 + n_pad + 1) / GRID_RATE_HZ
-    out = []
-    for td, window in zip(landings.table["touchdown_s"], landings.windows, strict=True):
-        grid = float(td) + rel
-        pos = spline_resampled(joints, joints.channels, grid)
-        frc = bridged.resampled(grid)
-        force = {s: np.clip(frc[f"{s}_force_N"], 0.0, None) for s in SIDES}
-        cop = {
-            s: cop_x_m(
-                pos[f"ANKLE_{s.upper()}"],
-                pos[f"FOOT_{s.upper()}"],
-                frc[f"{s}_cop"][:, 0],
-                force[s],
-                insole_length,
-            )
-            for s in SIDES
-        }
-        out.append(LandingInputs(rel, pos, force, cop, dict(window.info)))
-    return out
+    return [
+        inputs_on_grid(joints, bridged, float(td) + rel, insole_length, rel, dict(window.info))
+        for td, window in zip(landings.table["touchdown_s"], landings.windows, strict=True)
+    ]
+
+
+def inputs_on_grid(
+    joints: TimeSeries,
+    bridged_insoles: TimeSeries,
+    grid: np.ndarray,
+    insole_length_m: float,
+    time_s: np.ndarray,
+    info: dict,
+) -> LandingInputs:
+    """The unfiltered inputs (module docstring) at the clock times ``grid`` (s), labelled with
+    ``time_s`` (s since touchdown for a landing; the clock time for a whole session)."""
+    pos = spline_resampled(joints, joints.channels, grid)
+    frc = bridged_insoles.resampled(grid)
+    force = {s: np.clip(frc[f"{s}_force_N"], 0.0, None) for s in SIDES}
+    cop = {
+        s: cop_x_m(
+            pos[f"ANKLE_{s.upper()}"],
+            pos[f"FOOT_{s.upper()}"],
+            frc[f"{s}_cop"][:, 0],
+            force[s],
+            insole_length_m,
+        )
+        for s in SIDES
+    }
+    return LandingInputs(time_s, pos, force, cop, info)
 
 
 def landing_curve(

@@ -1,0 +1,389 @@
+"""Export a processed session for OpenSim: markers, GRF, a sagittal leg model, IK and ID setups.
+
+Files written to the output folder (``NAME`` = ``<subject>_<session>``; docs/interfaces.md
+"C3D and OpenSim"):
+
+==============================  ==========================================================
+``NAME.trc``                    the Kinect joint centres as markers (mm), 100 Hz
+``NAME_grf.mot``                per foot ``ground_force_{l,r}_v*`` (N), ``_p*`` (m, CoP),
+                                ``ground_torque_{l,r}_*`` (N·m, 0)
+``NAME_external_loads.xml``     one ExternalForce per foot (on ``foot_l``/``foot_r``,
+                                force and point in ground)
+``NAME.osim``                   the sagittal leg model (below)
+``NAME_ik_setup.xml``           InverseKinematicsTool on the leg markers
+``NAME_id_setup.xml``           InverseDynamicsTool on the IK result and the GRF
+``NAME_ik.mot``, ``NAME_id.sto``  with ``run``: OpenSim's results
+==============================  ==========================================================
+
+Axes: OpenSim's ground is right-handed, y up: (x, y, z) = (lab x, lab y, -lab z) = (forward,
+up, right). The lab frame (z to the subject's left) is left-handed, so its z changes sign; the
+sagittal moments' axis, x × y of the lab's x-y plane (docs/torque_convention.md), is then
+OpenSim's +z, and the pin joints turn about +z: OpenSim's ``knee_l_moment`` is jumplab's
+``left_knee_Nm`` with the same sign (extensor > 0), ``ankle_l_moment`` its ``left_ankle_Nm``.
+
+Inputs are those of the torque stage (:mod:`pipeline.torque_session`, docs/model.md §8) over
+the whole session on its 100 Hz grid: the unfiltered joints (gaps bridged) and insoles,
+everything low-passed once at the stage's ``cutoff_hz``; the horizontal GRF estimated as the
+stage does (``horizontal_force``). IK and ID therefore get the same, already filtered, inputs
+(the ID setup filters nothing more: ``lowpass_cutoff_frequency_for_coordinates`` = -1).
+
+Model (sagittal): per leg a thigh on ground by a PlanarJoint ``hip_{l,r}`` (``_rz``, ``_tx``,
+``_ty``: the hip's flexion and position; no pelvis, no upper body: the knee and ankle moments
+depend only on the segments below them and the GRF), a PinJoint ``knee_{l,r}`` and a PinJoint
+``ankle_{l,r}``, all about z. Segment masses, CoM fractions and transverse inertias are the
+Hanavan model's (:meth:`pipeline.body.BodyModel.summary`); lengths are the median sagittal
+distances between the exported joints, the lever arms the 2-D inverse dynamics sees. Markers
+``HIP_*``, ``KNEE_*``, ``ANKLE_*``, ``FOOT_*`` sit at the joint centres (``FOOT`` on the
+foot's long axis).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import JumplabError
+from pipeline.io.atomic import write_text
+from pipeline.io.channels import JOINT_NAMES
+
+SIDES = ("left", "right")
+SHORT = {"left": "l", "right": "r"}
+SEGMENTS = ("thigh", "shank", "foot")
+LEG_MARKERS = ("HIP", "KNEE", "ANKLE", "FOOT")
+IK_SETTLE = 1e-6
+"""IK accuracy (OpenSim's convergence criterion)."""
+
+
+def lab_to_opensim(p_lab: np.ndarray) -> np.ndarray:
+    """Lab (x fwd, y up, z left) -> OpenSim ground (x fwd, y up, z right), same unit."""
+    p = np.array(p_lab, dtype=float)
+    p[..., 2] *= -1.0
+    return p
+
+
+@dataclass(frozen=True)
+class Trial:
+    """The session on the torque grid (s, Kinect clock), all inputs filtered at ``cutoff_hz``:
+    joints (n, 3) m lab frame, per side GRF ``fx_N``, ``fy_N`` and CoP ``cop_x_m``, and
+    jumplab's own moments of the same inputs (``{side}_{joint}_Nm``)."""
+
+    name: str
+    time_s: np.ndarray
+    joints: dict[str, np.ndarray]
+    grf: dict[str, dict[str, np.ndarray]]
+    moments: dict[str, np.ndarray]
+    segments: dict[str, dict]
+    cutoff_hz: float
+
+
+def session_trial(results: dict, *, cutoff_hz: float | None = None) -> Trial:
+    """The :class:`Trial` of a session's stored stage results (:func:`pipeline.export_mcap.
+    session_results`): the torque stage's inputs over the whole record (module docstring);
+    ``cutoff_hz`` and the horizontal force method default to the torque stage's."""
+    from pipeline.com import grid_joints, model_joints
+    from pipeline.filters import lowpass
+    from pipeline.io.moticon import insole_outline_m
+    from pipeline.landings import bridge_insole_gaps
+    from pipeline.stages import defaults
+    from pipeline.timeseries import TimeSeries
+    from pipeline.torque_session import GRID_RATE_HZ, PAD_S, inputs_on_grid, landing_curve
+
+    params = defaults("torque")
+    if "torque" in results:
+        cutoff_hz = results["torque"].cutoff_hz if cutoff_hz is None else cutoff_hz
+    cutoff_hz = float(params["cutoff_hz"] if cutoff_hz is None else cutoff_hz)
+    session, body = results["ingest"].session, results["com"].body
+    gap = results["com"].series.info["com_parameters"]
+    raw = grid_joints(
+        results["align"].kinect_lab,
+        model_joints(body),
+        rate_hz=gap["rate_hz"],
+        max_gap_s=gap["max_gap_s"],
+        min_confidence=gap["min_confidence"],
+    )
+    names = [n for n in JOINT_NAMES if n in raw.joints]
+    joints = TimeSeries(raw.time, {n: raw.joints[n] for n in names})
+    insoles = results["sync"].insoles
+    size = session.subject.insole_size or session.insoles.info.get("insole_size")
+    bridged = bridge_insole_gaps(
+        insoles.select([f"{s}_{c}" for s in SIDES for c in ("force_N", "cop")])
+    )
+    start = max(joints.time[0], insoles.time[0])
+    stop = min(joints.time[-1], insoles.time[-1])
+    if stop - start < 2 * PAD_S + 1.0:
+        raise JumplabError("the Kinect and insole records overlap by less than 2 s")
+    grid = start + np.arange(int((stop - start) * GRID_RATE_HZ)) / GRID_RATE_HZ
+    inputs = inputs_on_grid(joints, bridged, grid, insole_outline_m(size)[1], grid, {})
+    curve = landing_curve(
+        inputs,
+        body,
+        mass_kg=session.subject.mass_kg,
+        cutoff_hz=cutoff_hz,
+        horizontal_force=params["horizontal_force"],
+    )
+    keep = slice(int(round(PAD_S * GRID_RATE_HZ)), len(grid) - int(round(PAD_S * GRID_RATE_HZ)))
+    filtered = {n: lowpass(inputs.joints[n], GRID_RATE_HZ, cutoff_hz)[keep] for n in names}
+    grf = {
+        s: {k: np.asarray(curve[f"{s}_{k}"], float) for k in ("fx_N", "fy_N", "cop_x_m")}
+        for s in SIDES
+    }
+    moments = {c: np.asarray(curve[c], float) for c in curve.channels if c.endswith("_Nm")}
+    name = f"{session.subject.id}_{session.manifest.get('id', 'session')}"
+    return Trial(name, curve.time, filtered, grf, moments, body.summary(), cutoff_hz)
+
+
+def leg_geometry(trial: Trial, side: str) -> dict[str, float]:
+    """Sagittal lengths (m) of the thigh, shank and foot (median hip-knee, knee-ankle and
+    ankle-FOOT distances in the x-y plane) and the leg's plane (OpenSim z, m)."""
+    S = side.upper()
+    j = {m: trial.joints[f"{m}_{S}"] for m in LEG_MARKERS}
+    out = {}
+    for seg, (a, b) in zip(SEGMENTS, itertools.pairwise(LEG_MARKERS), strict=True):
+        out[f"{seg}_m"] = float(np.nanmedian(np.hypot(*(j[b] - j[a])[:, :2].T)))
+    out["z_m"] = float(np.nanmedian(lab_to_opensim(j["HIP"])[:, 2]))
+    return out
+
+
+def _v(*values: float) -> str:
+    return " ".join(f"{v:.10g}" for v in values)
+
+
+def _coordinate(name: str, lo: float, hi: float) -> str:
+    return (
+        f'<Coordinate name="{name}"><range>{_v(lo, hi)}</range><clamped>false</clamped>'
+        "<locked>false</locked></Coordinate>"
+    )
+
+
+def _frame(name: str, parent: str, at: tuple[float, float, float]) -> str:
+    return (
+        f'<PhysicalOffsetFrame name="{name}"><socket_parent>{parent}</socket_parent>'
+        f"<translation>{_v(*at)}</translation><orientation>0 0 0</orientation>"
+        "</PhysicalOffsetFrame>"
+    )
+
+
+def _joint(kind: str, name: str, parent: str, at_parent, child: str, coords: list[str]) -> str:
+    return (
+        f'<{kind} name="{name}"><socket_parent_frame>{name}_parent</socket_parent_frame>'
+        f"<socket_child_frame>{name}_child</socket_child_frame>"
+        f"<coordinates>{''.join(coords)}</coordinates><frames>"
+        f"{_frame(f'{name}_parent', parent, at_parent)}"
+        f"{_frame(f'{name}_child', f'/bodyset/{child}', (0.0, 0.0, 0.0))}"
+        f"</frames></{kind}>"
+    )
+
+
+def model_xml(trial: Trial) -> str:
+    """The sagittal two-leg OpenSim model of ``trial`` (module docstring), as .osim XML."""
+    bodies, joints, markers = [], [], []
+    for side in SIDES:
+        s, S = SHORT[side], side.upper()
+        geo = leg_geometry(trial, side)
+        for seg in SEGMENTS:
+            p = trial.segments[f"{seg}_{side}"]
+            length, f = geo[f"{seg}_m"], float(p["com_fraction"])
+            long, trans = (float(v) for v in p["inertia_kgm2"][:2])
+            # thigh and shank hang along -y from their proximal joint; the foot points along +x
+            com = (f * length, 0.0, 0.0) if seg == "foot" else (0.0, -f * length, 0.0)
+            inertia = (long, trans, trans) if seg == "foot" else (trans, long, trans)
+            bodies.append(
+                f'<Body name="{seg}_{s}"><mass>{_v(p["mass_kg"])}</mass>'
+                f"<mass_center>{_v(*com)}</mass_center>"
+                f"<inertia>{_v(*inertia, 0, 0, 0)}</inertia></Body>"
+            )
+        hip = [_coordinate(f"hip_{s}_rz", -np.pi, np.pi)]
+        hip += [_coordinate(f"hip_{s}_t{a}", -20.0, 20.0) for a in "xy"]
+        joints.append(
+            _joint("PlanarJoint", f"hip_{s}", "/ground", (0, 0, geo["z_m"]), f"thigh_{s}", hip)
+        )
+        for name, parent, child, seg in (
+            ("knee", "thigh", "shank", "thigh"),
+            ("ankle", "shank", "foot", "shank"),
+        ):
+            coord = [_coordinate(f"{name}_{s}", -np.pi, np.pi)]
+            at = (0.0, -geo[f"{seg}_m"], 0.0)
+            joints.append(
+                _joint(
+                    "PinJoint", f"{name}_{s}", f"/bodyset/{parent}_{s}", at, f"{child}_{s}", coord
+                )
+            )
+        for marker, body, at in (
+            ("HIP", "thigh", (0.0, 0.0, 0.0)),
+            ("KNEE", "shank", (0.0, 0.0, 0.0)),
+            ("ANKLE", "foot", (0.0, 0.0, 0.0)),
+            ("FOOT", "foot", (geo["foot_m"], 0.0, 0.0)),
+        ):
+            markers.append(
+                f'<Marker name="{marker}_{S}"><socket_parent_frame>/bodyset/{body}_{s}'
+                f"</socket_parent_frame><location>{_v(*at)}</location></Marker>"
+            )
+    return (
+        '<?xml version="1.0" encoding="UTF-8" ?>\n<OpenSimDocument Version="40000">\n'
+        f'<Model name="{trial.name}"><credits>jumplab: sagittal legs from the Hanavan segments'
+        "</credits><gravity>0 -9.81 0</gravity>"
+        f"<BodySet><objects>{''.join(bodies)}</objects></BodySet>"
+        f"<JointSet><objects>{''.join(joints)}</objects></JointSet>"
+        f"<MarkerSet><objects>{''.join(markers)}</objects></MarkerSet>"
+        "</Model>\n</OpenSimDocument>\n"
+    )
+
+
+def trc_text(trial: Trial) -> str:
+    """The joint centres as an OpenSim TRC (mm, OpenSim axes), one marker per Kinect joint."""
+    names = list(trial.joints)
+    n = len(trial.time_s)
+    rate = 1.0 / float(np.median(np.diff(trial.time_s)))
+    head = [
+        f"PathFileType\t4\t(X/Y/Z)\t{trial.name}.trc",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame"
+        "\tOrigNumFrames",
+        f"{rate:g}\t{rate:g}\t{n}\t{len(names)}\tmm\t{rate:g}\t1\t{n}",
+        "Frame#\tTime\t" + "\t\t\t".join(names) + "\t\t",
+        "\t\t" + "\t".join(f"X{k}\tY{k}\tZ{k}" for k in range(1, len(names) + 1)),
+        "",
+    ]
+    xyz = np.concatenate([1000.0 * lab_to_opensim(trial.joints[m]) for m in names], axis=1)
+    rows = []
+    for i in range(n):
+        values = "\t".join("" if not np.isfinite(v) else f"{v:.6f}" for v in xyz[i])
+        rows.append(f"{i + 1}\t{trial.time_s[i]:.6f}\t{values}")
+    return "\n".join(head + rows) + "\n"
+
+
+def grf_columns(trial: Trial) -> dict[str, np.ndarray]:
+    """The GRF .mot's columns (OpenSim axes): per foot force (N), CoP (m) in the leg's plane on
+    the floor (y = 0), torque (N·m, 0); a missing force is 0, its CoP under the ankle."""
+    out = {"time": trial.time_s}
+    zero = np.zeros(len(trial.time_s))
+    for side in SIDES:
+        s = SHORT[side]
+        g, z = trial.grf[side], leg_geometry(trial, side)["z_m"]
+        ankle_x = trial.joints[f"ANKLE_{side.upper()}"][:, 0]
+        cop = np.where(np.isfinite(g["cop_x_m"]), g["cop_x_m"], ankle_x)
+        out |= {
+            f"ground_force_{s}_vx": np.nan_to_num(g["fx_N"]),
+            f"ground_force_{s}_vy": np.nan_to_num(g["fy_N"]),
+            f"ground_force_{s}_vz": zero,
+            f"ground_force_{s}_px": np.nan_to_num(cop),
+            f"ground_force_{s}_py": zero,
+            f"ground_force_{s}_pz": zero + z,
+            **{f"ground_torque_{s}_{a}": zero for a in "xyz"},
+        }
+    return out
+
+
+def mot_text(name: str, columns: dict[str, np.ndarray]) -> str:
+    """An OpenSim .mot storage file of ``columns`` (the first is the time)."""
+    n = len(next(iter(columns.values())))
+    head = [name, "version=1", f"nRows={n}", f"nColumns={len(columns)}", "inDegrees=no"]
+    lines = head + ["endheader", "\t".join(columns)]
+    data = np.column_stack(list(columns.values()))
+    lines += ["\t".join(f"{v:.8g}" for v in row) for row in data]
+    return "\n".join(lines) + "\n"
+
+
+def external_loads_xml(name: str) -> str:
+    forces = "".join(
+        f'<ExternalForce name="grf_{s}"><applied_to_body>foot_{s}</applied_to_body>'
+        "<force_expressed_in_body>ground</force_expressed_in_body>"
+        "<point_expressed_in_body>ground</point_expressed_in_body>"
+        f"<force_identifier>ground_force_{s}_v</force_identifier>"
+        f"<point_identifier>ground_force_{s}_p</point_identifier>"
+        f"<torque_identifier>ground_torque_{s}_</torque_identifier>"
+        f"<data_source_name>{name}_grf.mot</data_source_name></ExternalForce>"
+        for s in SHORT.values()
+    )
+    return (
+        '<?xml version="1.0" encoding="UTF-8" ?>\n<OpenSimDocument Version="40000">\n'
+        f'<ExternalLoads name="{name}_external_loads"><objects>{forces}</objects>'
+        f"<datafile>{name}_grf.mot</datafile></ExternalLoads>\n</OpenSimDocument>\n"
+    )
+
+
+def ik_setup_xml(name: str, t0: float, t1: float) -> str:
+    tasks = "".join(
+        f'<IKMarkerTask name="{m}_{side.upper()}"><apply>true</apply><weight>1</weight>'
+        "</IKMarkerTask>"
+        for side in SIDES
+        for m in LEG_MARKERS
+    )
+    return (
+        '<?xml version="1.0" encoding="UTF-8" ?>\n<OpenSimDocument Version="40000">\n'
+        f'<InverseKinematicsTool name="{name}_ik"><results_directory>.</results_directory>'
+        f"<model_file>{name}.osim</model_file><constraint_weight>Inf</constraint_weight>"
+        f"<accuracy>{IK_SETTLE:g}</accuracy><IKTaskSet><objects>{tasks}</objects></IKTaskSet>"
+        f"<marker_file>{name}.trc</marker_file><time_range>{_v(t0, t1)}</time_range>"
+        f"<output_motion_file>{name}_ik.mot</output_motion_file>"
+        "<report_errors>true</report_errors><report_marker_locations>true"
+        "</report_marker_locations></InverseKinematicsTool>\n</OpenSimDocument>\n"
+    )
+
+
+def id_setup_xml(name: str, t0: float, t1: float) -> str:
+    return (
+        '<?xml version="1.0" encoding="UTF-8" ?>\n<OpenSimDocument Version="40000">\n'
+        f'<InverseDynamicsTool name="{name}_id"><results_directory>.</results_directory>'
+        f"<model_file>{name}.osim</model_file><time_range>{_v(t0, t1)}</time_range>"
+        "<forces_to_exclude>Muscles</forces_to_exclude>"
+        f"<external_loads_file>{name}_external_loads.xml</external_loads_file>"
+        f"<coordinates_file>{name}_ik.mot</coordinates_file>"
+        "<lowpass_cutoff_frequency_for_coordinates>-1</lowpass_cutoff_frequency_for_coordinates>"
+        f"<output_gen_force_file>{name}_id.sto</output_gen_force_file>"
+        "</InverseDynamicsTool>\n</OpenSimDocument>\n"
+    )
+
+
+def export_opensim(trial: Trial, out_dir: str | Path) -> dict[str, Path]:
+    """Write the files of the module docstring (each atomically) into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0, t1 = float(trial.time_s[0]), float(trial.time_s[-1])
+    n = trial.name
+    texts = {
+        "trc": (f"{n}.trc", trc_text(trial)),
+        "grf": (f"{n}_grf.mot", mot_text(f"{n}_grf", grf_columns(trial))),
+        "external_loads": (f"{n}_external_loads.xml", external_loads_xml(n)),
+        "model": (f"{n}.osim", model_xml(trial)),
+        "ik_setup": (f"{n}_ik_setup.xml", ik_setup_xml(n, t0, t1)),
+        "id_setup": (f"{n}_id_setup.xml", id_setup_xml(n, t0, t1)),
+    }
+    return {key: write_text(out / file, text) for key, (file, text) in texts.items()}
+
+
+def run_opensim(files: dict[str, Path]) -> dict[str, Path]:
+    """Run OpenSim's inverse kinematics, then inverse dynamics, on the exported setups (needs
+    the ``opensim`` package, extra ``[opensim]``); the result files by name."""
+    import os
+
+    try:
+        import opensim
+    except ImportError:
+        raise JumplabError(
+            "--run needs the opensim package: pip install 'jumplab[opensim]'"
+        ) from None
+    folder = files["ik_setup"].parent
+    here = Path.cwd()
+    os.chdir(folder)  # the setups name their files relative to the folder
+    try:
+        opensim.Logger.setLevelString("error")
+        if not opensim.InverseKinematicsTool(files["ik_setup"].name).run():
+            raise JumplabError("OpenSim's inverse kinematics failed", path=files["ik_setup"])
+        if not opensim.InverseDynamicsTool(files["id_setup"].name).run():
+            raise JumplabError("OpenSim's inverse dynamics failed", path=files["id_setup"])
+    finally:
+        os.chdir(here)
+    stem = files["model"].stem
+    return {"ik": folder / f"{stem}_ik.mot", "id": folder / f"{stem}_id.sto"}
+
+
+def read_storage(path: str | Path) -> dict[str, np.ndarray]:
+    """Columns of an OpenSim .mot/.sto file (after ``endheader``) by name."""
+    lines = Path(path).read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip() == "endheader") + 1
+    header = lines[start].split("\t")
+    data = np.array([[float(v) for v in line.split("\t")] for line in lines[start + 1 :] if line])
+    return {h.strip(): data[:, k] for k, h in enumerate(header)}

@@ -1,0 +1,133 @@
+"""OpenSim export (TRC, GRF .mot, ExternalLoads, model, IK/ID setups) and OpenSim's inverse
+dynamics as the reference for the torque stage (docs/validation.md "OpenSim as the reference")."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cli.main import cli
+from pipeline.opensim_export import lab_to_opensim, read_storage
+
+
+def test_lab_to_opensim_flips_the_left_handed_z():
+    p = np.array([[1.0, 2.0, 3.0]])
+    assert lab_to_opensim(p).tolist() == [[1.0, 2.0, -3.0]]
+    # lab x (forward) × lab y (up) is the moment axis of docs/torque_convention.md; in OpenSim's
+    # right-handed ground it is +z, the axis of the pin joints
+    x, y = lab_to_opensim(np.eye(3)[:2])
+    assert np.cross(x, y).tolist() == [0.0, 0.0, 1.0]
+
+
+@pytest.fixture(scope="module")
+def processed(tmp_path_factory):
+    """One generated forward session (4 landings) run up to the torque stage."""
+    from pipeline.runner import run_session
+    from pipeline.synth.study import SessionSpec, generate_session, write_session
+
+    root = tmp_path_factory.mktemp("opensim")
+    generated = generate_session(
+        SessionSpec(1, 1, "forward_none", "forward", "none", 4, True), seed=5
+    )
+    folder = write_session(root / "S1" / "forward_none", generated, mcap=False)
+    (root / "S1" / "subject.json").write_text(json.dumps(generated.subject.manifest()))
+    result = run_session(folder, root / "out", until="torque")
+    assert not result.error, result.error
+    return root / "out"
+
+
+@pytest.mark.slow
+def test_exported_files_are_consistent(processed, tmp_path):
+    from pipeline.export_mcap import session_results
+    from pipeline.opensim_export import export_opensim, session_trial
+
+    trial = session_trial(session_results(processed))
+    files = export_opensim(trial, tmp_path)
+    model = ET.parse(files["model"]).getroot()
+    bodies = {b.get("name"): b for b in model.iter("Body")}
+    assert set(bodies) == {f"{s}_{x}" for s in ("thigh", "shank", "foot") for x in "lr"}
+    # masses and transverse inertias are the Hanavan segments'
+    for side, x in (("left", "l"), ("right", "r")):
+        for seg in ("thigh", "shank", "foot"):
+            hanavan = trial.segments[f"{seg}_{side}"]
+            body = bodies[f"{seg}_{x}"]
+            assert float(body.find("mass").text) == pytest.approx(hanavan["mass_kg"])
+            izz = float(body.find("inertia").text.split()[2])
+            assert izz == pytest.approx(hanavan["inertia_kgm2"][1])
+    # the TRC's markers are the joints in mm with z flipped; the GRF is the trial's
+    lines = files["trc"].read_text().splitlines()
+    names = lines[3].split("\t")[2::3]
+    row = lines[6].split("\t")
+    k = names.index("KNEE_LEFT")
+    knee = [float(v) for v in row[2 + 3 * k : 5 + 3 * k]]
+    assert knee == pytest.approx(1000.0 * lab_to_opensim(trial.joints["KNEE_LEFT"][0]), abs=1e-5)
+    grf = read_storage(files["grf"])
+    assert grf["ground_force_l_vy"] == pytest.approx(np.nan_to_num(trial.grf["left"]["fy_N"]))
+    loads = ET.parse(files["external_loads"]).getroot()
+    assert [e.find("applied_to_body").text for e in loads.iter("ExternalForce")] == [
+        "foot_l",
+        "foot_r",
+    ]
+
+
+@pytest.mark.slow
+def test_opensim_inverse_dynamics_against_the_torque_stage(processed, tmp_path, monkeypatch):
+    """OpenSim's ID (through `jumplab export-opensim --run`) against jumplab over every
+    landing's absorption phase, RMS difference as a share of jumplab's peak |moment|.
+
+    Directly against the torque stage the knee and ankle differ by 1-12 N·m, up to 7 % of
+    peaks over 100 N·m and more of small ones:
+    OpenSim's rigid links cannot follow the Kinect joint centres, whose sagittal segment
+    lengths vary by ±1.5 cm, so its IK moves the joints (marker RMS ~14 mm) and with them the
+    GRF's lever arms. On OpenSim's own joint centres jumplab's equations give OpenSim's ankle
+    moments to 1 %; the knee's remaining difference (up to ~8 %) is jumplab's central
+    differences at 100 Hz, which damp the 20 Hz impact accelerations that OpenSim's splines
+    keep: with spline derivatives both agree to 1 % (docs/validation.md)."""
+    from scipy.interpolate import CubicSpline
+
+    import pipeline.torque
+    from pipeline.export_mcap import session_results
+    from pipeline.opensim_compare import landing_comparison, moments_on_ik_joints
+    from pipeline.opensim_export import session_trial
+
+    out = tmp_path / "osim"
+    result = CliRunner().invoke(cli, ["export-opensim", str(processed), "--out", str(out), "--run"])
+    assert result.exit_code == 0, result.output
+    stem = next(out.glob("*_id.sto")).name.removesuffix("_id.sto")
+    opensim_id = read_storage(out / f"{stem}_id.sto")
+    markers = read_storage(out / f"{stem}_ik_ik_model_marker_locations.sto")
+    results = session_results(processed)
+    trial = session_trial(results)
+
+    stage = landing_comparison(results, opensim_id)
+    share = stage["rmse_Nm"] / stage["peak_Nm"]
+    assert len(stage) == 4 * 2 * 2 and (stage["samples"] >= 8).all()
+    # the issue's 5 % of the peak is NOT met on every landing (docs/validation.md): the rigid
+    # links' lever-arm shift of ~1 cm at ~1 kN is 4-12 N·m whatever the peak
+    assert stage["rmse_Nm"].max() < 15.0, stage["rmse_Nm"].round(1).tolist()
+    big = stage["peak_Nm"] > 100.0
+    assert share[big].max() < 0.08, share[big].round(3).tolist()
+    on_ik = landing_comparison(results, opensim_id, moments_on_ik_joints(trial, markers))
+    ankle = on_ik["joint"] == "ankle"
+    assert (on_ik["rmse_Nm"] / on_ik["peak_Nm"])[ankle].max() < 0.02
+
+    def spline_derivative(values, rate_hz):
+        t = np.arange(len(values)) / rate_hz
+        return CubicSpline(t, np.asarray(values, float), axis=0)(t, 1)
+
+    monkeypatch.setattr(pipeline.torque, "derivative", spline_derivative)
+    splines = landing_comparison(results, opensim_id, moments_on_ik_joints(trial, markers))
+    assert (splines["rmse_Nm"] < 0.01 * splines["peak_Nm"] + 0.5).all(), splines.round(2)
+
+
+def test_cli_export_opensim_without_results_is_a_clear_error(tmp_path):
+    empty = tmp_path / "S1" / "vertical"
+    empty.mkdir(parents=True)
+    result = CliRunner().invoke(cli, ["export-opensim", str(empty), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2
+    assert "stage" in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "o").exists()
