@@ -367,9 +367,10 @@ def run_opensim(files: dict[str, Path]) -> dict[str, Path]:
         ) from None
     folder = files["ik_setup"].parent
     here = Path.cwd()
+    opensim.Logger.removeFileSink()  # no opensim.log beside the results
+    opensim.Logger.setLevelString("error")
     os.chdir(folder)  # the setups name their files relative to the folder
     try:
-        opensim.Logger.setLevelString("error")
         if not opensim.InverseKinematicsTool(files["ik_setup"].name).run():
             raise JumplabError("OpenSim's inverse kinematics failed", path=files["ik_setup"])
         if not opensim.InverseDynamicsTool(files["id_setup"].name).run():

@@ -97,6 +97,7 @@ def test_opensim_inverse_dynamics_against_the_torque_stage(processed, tmp_path, 
     out = tmp_path / "osim"
     result = CliRunner().invoke(cli, ["export-opensim", str(processed), "--out", str(out), "--run"])
     assert result.exit_code == 0, result.output
+    assert not (out / "opensim.log").exists()
     stem = next(out.glob("*_id.sto")).name.removesuffix("_id.sto")
     opensim_id = read_storage(out / f"{stem}_id.sto")
     markers = read_storage(out / f"{stem}_ik_ik_model_marker_locations.sto")
@@ -122,6 +123,26 @@ def test_opensim_inverse_dynamics_against_the_torque_stage(processed, tmp_path, 
     monkeypatch.setattr(pipeline.torque, "derivative", spline_derivative)
     splines = landing_comparison(results, opensim_id, moments_on_ik_joints(trial, markers))
     assert (splines["rmse_Nm"] < 0.01 * splines["peak_Nm"] + 0.5).all(), splines.round(2)
+
+
+@pytest.mark.slow
+def test_run_without_opensim_is_a_clear_error(processed, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "opensim", None)  # import opensim raises ImportError
+    out = tmp_path / "osim"
+    result = CliRunner().invoke(cli, ["export-opensim", str(processed), "--out", str(out), "--run"])
+    assert result.exit_code == 2
+    assert "jumplab[opensim]" in result.output and "Traceback" not in result.output
+    # the files are written before the run, and are usable in the OpenSim GUI
+    assert sorted(p.suffix for p in out.iterdir()) == [
+        ".mot",
+        ".osim",
+        ".trc",
+        ".xml",
+        ".xml",
+        ".xml",
+    ]
 
 
 def test_cli_export_opensim_without_results_is_a_clear_error(tmp_path):
