@@ -113,8 +113,11 @@ def test_opensim_inverse_dynamics_against_the_torque_stage(processed, tmp_path, 
     big = stage["peak_Nm"] > 100.0
     assert share[big].max() < 0.08, share[big].round(3).tolist()
     on_ik = landing_comparison(results, opensim_id, moments_on_ik_joints(trial, markers))
+    on_ik_share = on_ik["rmse_Nm"] / on_ik["peak_Nm"]
     ankle = on_ik["joint"] == "ankle"
-    assert (on_ik["rmse_Nm"] / on_ik["peak_Nm"])[ankle].max() < 0.02
+    assert on_ik_share[ankle].max() < 0.02, on_ik_share[ankle].round(3).tolist()
+    # the knee's impact accelerations, damped by jumplab's central differences
+    assert on_ik_share[~ankle].max() < 0.10, on_ik_share[~ankle].round(3).tolist()
 
     def spline_derivative(values, rate_hz):
         t = np.arange(len(values)) / rate_hz
@@ -122,7 +125,8 @@ def test_opensim_inverse_dynamics_against_the_torque_stage(processed, tmp_path, 
 
     monkeypatch.setattr(pipeline.torque, "derivative", spline_derivative)
     splines = landing_comparison(results, opensim_id, moments_on_ik_joints(trial, markers))
-    assert (splines["rmse_Nm"] < 0.01 * splines["peak_Nm"] + 0.5).all(), splines.round(2)
+    spline_share = splines["rmse_Nm"] / splines["peak_Nm"]
+    assert spline_share.max() < 0.01, spline_share.round(4).tolist()
 
 
 @pytest.mark.slow
