@@ -22,9 +22,10 @@ import click
 )
 @click.option(
     "--cutoff-hz",
-    type=click.FloatRange(min=0.0),
+    type=click.FloatRange(min=0.0, max=50.0, max_open=True),
     default=None,
-    help="Low-pass of kinematics and forces alike (-3 dB, Hz; 0 = none). "
+    help="Low-pass of kinematics and forces alike (-3 dB, Hz, under 50 Hz, the 100 Hz grid's "
+    "Nyquist; 0 = none). "
     "[default: the torque stage's]",
 )
 @click.option(
