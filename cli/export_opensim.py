@@ -42,10 +42,11 @@ def export_opensim(session_out: Path, out_dir: Path, cutoff_hz: float | None, ru
     """
     from pipeline.export_mcap import session_results
     from pipeline.opensim_export import export_opensim as write_files
-    from pipeline.opensim_export import run_opensim, session_trial
+    from pipeline.opensim_export import run_opensim, session_trial, torque_parameters
 
     results = session_results(session_out, ("ingest", "align", "com", "sync"))
-    trial = session_trial(results, cutoff_hz=cutoff_hz)
+    params = torque_parameters(session_out)
+    trial = session_trial(results, params=params, cutoff_hz=cutoff_hz)
     files = write_files(trial, out_dir)
     if run_tools:
         files |= run_opensim(files)

@@ -24,8 +24,9 @@ OpenSim's +z, and the pin joints turn about +z: OpenSim's ``knee_l_moment`` is j
 Inputs are those of the torque stage (:mod:`pipeline.torque_session`, docs/model.md §8) over
 the whole session on its 100 Hz grid: the unfiltered joints (gaps bridged) and insoles,
 everything low-passed once at the stage's ``cutoff_hz``; the horizontal GRF estimated as the
-stage does (``horizontal_force``). IK and ID therefore get the same, already filtered, inputs
-(the ID setup filters nothing more: ``lowpass_cutoff_frequency_for_coordinates`` = -1).
+stage does (``horizontal_force``); both as the session's stage ran (:func:`torque_parameters`).
+IK and ID therefore get the same, already filtered, inputs (the ID setup filters nothing
+more: ``lowpass_cutoff_frequency_for_coordinates`` = -1).
 
 Model (sagittal): per leg a thigh on ground by a PlanarJoint ``hip_{l,r}`` (``_rz``, ``_tx``,
 ``_ty``: the hip's flexion and position; no pelvis, no upper body: the knee and ankle moments
@@ -67,22 +68,42 @@ def lab_to_opensim(p_lab: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class Trial:
     """The session on the torque grid (s, Kinect clock), all inputs filtered at ``cutoff_hz``:
-    joints (n, 3) m lab frame, per side GRF ``fx_N``, ``fy_N`` and CoP ``cop_x_m``, and
-    jumplab's own moments of the same inputs (``{side}_{joint}_Nm``)."""
+    joints (n, 3) m lab frame, per side GRF ``fx_N``, ``fy_N`` and CoP ``cop_x_m``, and the
+    Hanavan segments (:meth:`pipeline.body.BodyModel.summary`)."""
 
     name: str
     time_s: np.ndarray
     joints: dict[str, np.ndarray]
     grf: dict[str, dict[str, np.ndarray]]
-    moments: dict[str, np.ndarray]
     segments: dict[str, dict]
     cutoff_hz: float
 
 
-def session_trial(results: dict, *, cutoff_hz: float | None = None) -> Trial:
+def torque_parameters(session_out_dir: str | Path) -> dict:
+    """The parameters the session's torque stage ran with (its ``provenance.json``), else the
+    stage's defaults."""
+    import json
+
+    from pipeline.engine.cache import PROVENANCE_FILE
+    from pipeline.stages import BY_NAME, defaults
+
+    params = defaults("torque")
+    path = Path(session_out_dir) / BY_NAME["torque"].folder / PROVENANCE_FILE
+    if path.is_file():
+        try:
+            params |= json.loads(path.read_text(encoding="utf-8")).get("params", {})
+        except (OSError, ValueError) as err:
+            raise JumplabError(f"cannot read the stage's provenance ({err})", path=path) from None
+    return params
+
+
+def session_trial(
+    results: dict, *, params: dict | None = None, cutoff_hz: float | None = None
+) -> Trial:
     """The :class:`Trial` of a session's stored stage results (:func:`pipeline.export_mcap.
-    session_results`): the torque stage's inputs over the whole record (module docstring);
-    ``cutoff_hz`` and the horizontal force method default to the torque stage's."""
+    session_results`): the torque stage's inputs over the whole record (module docstring).
+    ``params``: the torque stage's (:func:`torque_parameters`; None = its defaults) for the
+    cut-off and the horizontal force; ``cutoff_hz`` overrides the cut-off (Hz)."""
     from pipeline.com import grid_joints, model_joints
     from pipeline.filters import lowpass
     from pipeline.io.moticon import insole_outline_m
@@ -91,9 +112,7 @@ def session_trial(results: dict, *, cutoff_hz: float | None = None) -> Trial:
     from pipeline.timeseries import TimeSeries
     from pipeline.torque_session import GRID_RATE_HZ, PAD_S, inputs_on_grid, landing_curve
 
-    params = defaults("torque")
-    if "torque" in results:
-        cutoff_hz = results["torque"].cutoff_hz if cutoff_hz is None else cutoff_hz
+    params = defaults("torque") if params is None else params
     cutoff_hz = float(params["cutoff_hz"] if cutoff_hz is None else cutoff_hz)
     session, body = results["ingest"].session, results["com"].body
     gap = results["com"].series.info["com_parameters"]
@@ -130,9 +149,8 @@ def session_trial(results: dict, *, cutoff_hz: float | None = None) -> Trial:
         s: {k: np.asarray(curve[f"{s}_{k}"], float) for k in ("fx_N", "fy_N", "cop_x_m")}
         for s in SIDES
     }
-    moments = {c: np.asarray(curve[c], float) for c in curve.channels if c.endswith("_Nm")}
     name = f"{session.subject.id}_{session.manifest.get('id', 'session')}"
-    return Trial(name, curve.time, filtered, grf, moments, body.summary(), cutoff_hz)
+    return Trial(name, curve.time, filtered, grf, body.summary(), cutoff_hz)
 
 
 def leg_geometry(trial: Trial, side: str) -> dict[str, float]:

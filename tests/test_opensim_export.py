@@ -23,6 +23,23 @@ def test_lab_to_opensim_flips_the_left_handed_z():
     assert np.cross(x, y).tolist() == [0.0, 0.0, 1.0]
 
 
+def test_torque_parameters_come_from_the_stage_provenance(tmp_path):
+    from pipeline.errors import JumplabError
+    from pipeline.opensim_export import torque_parameters
+    from pipeline.stages import BY_NAME, defaults
+
+    assert torque_parameters(tmp_path) == defaults("torque")  # the stage did not run
+    folder = tmp_path / BY_NAME["torque"].folder
+    folder.mkdir()
+    (folder / "provenance.json").write_text(json.dumps({"params": {"cutoff_hz": 12.0}}))
+    params = torque_parameters(tmp_path)
+    assert params["cutoff_hz"] == 12.0
+    assert params["horizontal_force"] == defaults("torque")["horizontal_force"]
+    (folder / "provenance.json").write_text("{not json")
+    with pytest.raises(JumplabError, match="provenance.json"):
+        torque_parameters(tmp_path)
+
+
 @pytest.fixture(scope="module")
 def processed(tmp_path_factory):
     """One generated forward session (4 landings) run up to the torque stage."""
@@ -92,7 +109,7 @@ def test_opensim_inverse_dynamics_against_the_torque_stage(processed, tmp_path, 
     import pipeline.torque
     from pipeline.export_mcap import session_results
     from pipeline.opensim_compare import landing_comparison, moments_on_ik_joints
-    from pipeline.opensim_export import session_trial
+    from pipeline.opensim_export import session_trial, torque_parameters
 
     out = tmp_path / "osim"
     result = CliRunner().invoke(cli, ["export-opensim", str(processed), "--out", str(out), "--run"])
@@ -102,7 +119,7 @@ def test_opensim_inverse_dynamics_against_the_torque_stage(processed, tmp_path, 
     opensim_id = read_storage(out / f"{stem}_id.sto")
     markers = read_storage(out / f"{stem}_ik_ik_model_marker_locations.sto")
     results = session_results(processed)
-    trial = session_trial(results)
+    trial = session_trial(results, params=torque_parameters(processed))
 
     stage = landing_comparison(results, opensim_id)
     share = stage["rmse_Nm"] / stage["peak_Nm"]
