@@ -20,7 +20,7 @@ Steps (docs/model.md §10 for the body model):
    frames so a gap does not leak into its neighbours.
 5. Body model: the subject's :class:`~pipeline.body.BodyModel` fitted to the skeleton's median
    segment lengths (:meth:`~pipeline.body.BodyModel.fitted_to`); whole-body CoM, its velocity and
-   acceleration by central differences (:func:`pipeline.filters.derivative`), and every
+   acceleration by quintic-spline derivatives (:func:`pipeline.filters.derivative`), and every
    segment's CoM and orientation.
 """
 
@@ -204,7 +204,7 @@ def compute_com(
     fitted = body.fitted_to(joints)
     com = fitted.com(joints)
     vel = derivative(com, rate)
-    acc = derivative(vel, rate)
+    acc = derivative(com, rate, order=2)
     data: dict[str, np.ndarray] = dict(joints)
     units = {n: "m" for n in joints}
     data.update(com_m=com, com_vel_mps=vel, com_acc_mps2=acc, gap=gap)

@@ -84,9 +84,31 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = 2
     return out.reshape(values.shape)
 
 
-def derivative(values: np.ndarray, rate_hz: float) -> np.ndarray:
-    """First time derivative by central differences (one-sided at the ends), per second."""
+def derivative(values: np.ndarray, rate_hz: float, order: int = 1) -> np.ndarray:
+    """Time derivative of ``order`` 1 or 2 (per second, per second²) along the first axis.
+
+    Differentiates the interpolating quintic spline through each run of finite samples (rows
+    with a NaN stay NaN; runs under six samples fall back to central differences). Central
+    differences attenuate: at a fifth of the sample rate (20 Hz on a 100 Hz grid) they keep
+    0.76 of a first and 0.57 of a second derivative; the spline is within 0.1 % and 0.5 %
+    (docs/model.md §11, ``tests/test_filters.py``).
+    """
+    from scipy.interpolate import make_interp_spline
+
+    if order not in (1, 2):
+        raise ValueError(f"order must be 1 or 2, got {order}")
     values = np.asarray(values, dtype=float)
-    if len(values) < 2:
-        return np.zeros_like(values)
-    return np.gradient(values, 1.0 / rate_hz, axis=0)
+    out = np.full_like(values, np.nan)
+    finite = np.isfinite(values.reshape(len(values), -1)).all(axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, finite.astype(np.int8), 0]))
+    dt = 1.0 / rate_hz
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        t = np.arange(b - a) * dt
+        if b - a < 2:
+            out[a:b] = 0.0
+        elif b - a < 6:
+            first = np.gradient(values[a:b], dt, axis=0)
+            out[a:b] = first if order == 1 else np.gradient(first, dt, axis=0)
+        else:
+            out[a:b] = make_interp_spline(t, values[a:b], k=5, axis=0)(t, order)
+    return out

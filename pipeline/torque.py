@@ -193,9 +193,9 @@ def joint_moments_2d(
         params = segments[seg]
         axis = pos[dist] - pos[prox]
         com[seg] = pos[prox] + params.com_fraction * axis
-        acc[seg] = derivative(derivative(com[seg], rate_hz), rate_hz)
+        acc[seg] = derivative(com[seg], rate_hz, order=2)
         angle = np.unwrap(np.arctan2(axis[:, 1], axis[:, 0]))
-        beta = derivative(derivative(angle, rate_hz), rate_hz)
+        beta = derivative(angle, rate_hz, order=2)
         spin[seg] = params.inertia_kgm2 * beta
 
     out = {"time_s": time_s}

@@ -34,10 +34,34 @@ def test_lowpass_keeps_gaps_local():
     assert np.isnan(out[100:103]).all() and np.isfinite(out[:100]).all()
 
 
-def test_derivative_of_quadratic():
+def test_derivative_of_polynomials_is_exact_to_the_ends():
     rate = 30.0
     t = np.arange(60) / rate
-    np.testing.assert_allclose(derivative(t**2, rate)[1:-1], 2 * t[1:-1], atol=1e-12)
+    np.testing.assert_allclose(derivative(t**2, rate), 2 * t, atol=1e-9)
+    np.testing.assert_allclose(derivative(t**3, rate, order=2), 6 * t, atol=1e-7)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_derivative_keeps_a_sine_at_a_fifth_of_the_sample_rate(order):
+    # 20 Hz on a 100 Hz grid (the torque stage's default cut-off): central differences keep
+    # 0.76 (first) and 0.57 (second derivative) of the amplitude; the spline must keep 0.99.
+    rate, f = 100.0, 20.0
+    t = np.arange(400) / rate
+    w = 2 * np.pi * f
+    got = derivative(np.sin(w * t), rate, order=order)[50:-50]
+    want = (w * np.cos(w * t) if order == 1 else -(w**2) * np.sin(w * t))[50:-50]
+    assert np.max(np.abs(got - want)) < 0.01 * w**order
+
+
+def test_derivative_keeps_gaps_and_differentiates_each_run():
+    rate = 50.0
+    t = np.arange(100) / rate
+    y = np.column_stack([t**2, 3 * t])
+    y[40:45, 0] = np.nan
+    d = derivative(y, rate)
+    assert np.isnan(d[40:45]).all()  # a row with any NaN is NaN in every column
+    np.testing.assert_allclose(d[:40, 0], 2 * t[:40], atol=1e-9)
+    np.testing.assert_allclose(d[45:, 1], 3.0, atol=1e-9)
 
 
 @pytest.mark.parametrize(

@@ -5,6 +5,7 @@ import pytest
 
 from pipeline.constants import GRAVITY_MPS2
 from pipeline.errors import JumplabError
+from pipeline.filters import derivative
 from pipeline.torque import (
     SegmentInertia,
     cross2,
@@ -144,7 +145,8 @@ def test_pendulum_foot_about_fixed_ankle(lowpass_hz):
     # the knee also balances the moment of the joint force at the ankle: the foot's weight
     # hangs 0.4 m below the knee, so a knee moment differs from the ankle moment by
     # (r_A - r_K) x F_A with F_A = m (a_c - g); check that lever-arm term
-    d2 = np.gradient(np.gradient(toe * foot.com_fraction, 1 / rate, axis=0), 1 / rate, axis=0)
+    # the same differentiator as the code under test: this checks the lever arm, not it
+    d2 = derivative(toe * foot.com_fraction, rate, order=2)
     f_ankle = foot.mass_kg * (d2 - [0.0, -G])
     lever = np.array([0.0, -0.4])
     if lowpass_hz == 0:
@@ -240,8 +242,8 @@ def test_recursive_newton_euler_agrees_with_hof_sum():
     res = run(t, joints, grf, cop, MASSIVE)
     g = np.array([0.0, -G])
 
-    def d2(x):
-        return np.gradient(np.gradient(x, 1 / rate, axis=0), 1 / rate, axis=0)
+    def d2(x):  # the code's own differentiator: this checks the recursion, not it
+        return derivative(x, rate, order=2)
 
     ends = {"foot": ("ankle", "toe"), "shank": ("knee", "ankle"), "thigh": ("hip", "knee")}
     force_from_distal = moment_distal = distal_joint = None
