@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+KERNEL := $(VENV)/.kernel-compiled
 STUDY  ?= sample_data/study.toml
 OUT    ?= out
 
@@ -20,7 +21,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
-install: $(STAMP)
+# The stable-domain kernel (numba) is compiled here, once per installation, into a cache folder
+# inside $(VENV) (pipeline.model.batch.kernel_cache_dir), so that no run pays for compiling;
+# redone only when the kernel's source changes.
+$(KERNEL): $(STAMP) pipeline/model/batch.py pipeline/model/controllers.py
+	$(BIN)/python -c 'from pipeline.model.batch import warm_cache; warm_cache()'
+	@touch $(KERNEL)
+
+install: $(STAMP) $(KERNEL)
 
 # The whole pipeline on the sample study; prints where the reports are.
 demo: install

@@ -17,8 +17,11 @@ The same equations as :mod:`pipeline.model.equations`, written for speed:
   (RK4 accuracy and stability for stiff legs).
 
 All trajectories are integrated in parallel (``prange``); fastmath is off so results do not
-depend on the thread count. Compilation is cached on disk (``cache=True``); this module is the
-only one that imports numba and is itself imported lazily by :mod:`pipeline.model.domain`.
+depend on the thread count. Compilation is cached on disk (``cache=True``) in
+:func:`kernel_cache_dir`, a folder of the installation (the virtual environment), not of the
+source tree: ``make install`` fills it (:func:`warm_cache`), so no run pays for compiling.
+This module is the only one that imports numba and is itself imported lazily by
+:mod:`pipeline.model.domain`.
 """
 
 from __future__ import annotations
@@ -26,7 +29,10 @@ from __future__ import annotations
 import hashlib
 import inspect
 import math
+import os
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numba
@@ -341,7 +347,28 @@ def _laws_fingerprint() -> str:
     return hashlib.sha256((source + repr(_LAW_NAMES)).encode()).hexdigest()
 
 
+def kernel_cache_dir() -> Path:
+    """Where numba keeps the compiled kernel: ``$NUMBA_CACHE_DIR`` when set, else
+    ``<sys.prefix>/var/cache/jumplab-numba``, i.e. inside the virtual environment that
+    ``make install`` made, so it lives as long as the installation and survives fresh clones of
+    the source, ``git clean`` and new output folders. (numba falls back to its own locations
+    when this folder cannot be written.)"""
+    return Path(os.environ.get("NUMBA_CACHE_DIR") or Path(sys.prefix) / "var/cache/jumplab-numba")
+
+
+# numba reads its cache folder when a cache=True function is decorated, not only at import
+numba.config.CACHE_DIR = str(kernel_cache_dir())
 _integrate = _make_kernel(_laws_fingerprint())
+
+
+def warm_cache() -> int:
+    """Compile the kernel into :func:`kernel_cache_dir` (or load it from there) by integrating
+    one small grid of every controller; ``make install`` runs this. Returns the number of
+    compiled signatures (one: every call passes the same argument types)."""
+    params = ModelParams.for_table1_subject(1)
+    for name in _LAW_NAMES:
+        simulate_batch(params, name, np.linspace(-0.1, 0.1, 4), np.linspace(0.0, 1.0, 4))
+    return len(_integrate.signatures)
 
 
 def max_stable_step(params: ModelParams) -> float:
