@@ -179,8 +179,8 @@ def compute_com(
     -------
     TimeSeries
         Channels: each joint (filtered, m); ``com_m``, ``com_vel_mps``, ``com_acc_mps2`` (n, 3);
-        ``seg_<name>_com_m`` (n, 3) and ``seg_<name>_rot`` (n, 3, 3) per segment (columns = the
-        segment axes, see :mod:`pipeline.body`); ``gap`` (n,) bool, True where a joint the model
+        ``seg_<name>_com_m`` (n, 3) per segment (its axes, which no later stage reads, are
+        :meth:`~pipeline.body.BodyModel.segment_states` of the joints); ``gap`` (n,) bool, True where a joint the model
         needs is missing after gap filling (all outputs NaN there). ``info`` adds ``segments``
         (mass, lengths, inertia per segment), ``quality`` (``missing_share``: grid slots with no
         tracked body; ``low_confidence_share``: LOW joints among the model's tracked joints;
@@ -211,9 +211,7 @@ def compute_com(
     units.update(com_m="m", com_vel_mps="m/s", com_acc_mps2="m/s^2", gap="")
     for seg_name, state in fitted.segment_states(joints).items():
         data[f"seg_{seg_name}_com_m"] = state["com_m"]
-        data[f"seg_{seg_name}_rot"] = state["rotation"]
         units[f"seg_{seg_name}_com_m"] = "m"
-        units[f"seg_{seg_name}_rot"] = ""
     info = {
         **kinect_lab.info,
         "segments": fitted.summary(),

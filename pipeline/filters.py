@@ -5,6 +5,8 @@ All functions take arrays whose first axis is time, sampled uniformly at ``rate_
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 
@@ -56,32 +58,49 @@ def lowpass(values: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = 2
 
     ``cutoff_hz <= 0`` returns the input unchanged. NaN samples are bridged by linear
     interpolation for filtering and put back as NaN afterwards, so a gap does not spread.
-    Records too short for the filter's padding are returned unchanged.
+    Records too short for the filter's padding are returned unchanged. Columns with the same
+    missing samples are filtered together (one ``filtfilt`` along axis 0: the same arithmetic
+    per column as one call per column, in a fraction of the time).
     """
-    from scipy.signal import butter, filtfilt
+    from scipy.signal import filtfilt
 
     values = np.asarray(values, dtype=float)
     if cutoff_hz <= 0:
         return values.copy()
-    b, a = butter(order, zero_lag_design_hz(cutoff_hz, rate_hz, order) / (0.5 * rate_hz))
+    b, a = _butter(order, zero_lag_design_hz(cutoff_hz, rate_hz, order) / (0.5 * rate_hz))
     flat = values.reshape(len(values), -1)
     out = np.full_like(flat, np.nan)
     pad = 3 * max(len(a), len(b))
     idx = np.arange(len(flat))
+    finite = np.isfinite(flat)
+    groups: dict[bytes, list[int]] = {}
     for col in range(flat.shape[1]):
-        y = flat[:, col]
-        good = np.isfinite(y)
+        groups.setdefault(np.packbits(finite[:, col]).tobytes(), []).append(col)
+    for cols in groups.values():
+        good = finite[:, cols[0]]
         if good.sum() <= pad:
-            out[:, col] = y
+            out[:, cols] = flat[:, cols]
             continue
         first, last = np.flatnonzero(good)[[0, -1]]
-        seg = np.interp(idx[first : last + 1], idx[good], y[good])
-        if len(seg) <= pad:
-            out[first : last + 1, col] = seg
-        else:
-            out[first : last + 1, col] = filtfilt(b, a, seg)
-        out[~good, col] = np.nan
+        seg = np.column_stack(
+            [np.interp(idx[first : last + 1], idx[good], flat[good, c]) for c in cols]
+        )
+        if len(seg) > pad:
+            seg = filtfilt(b, a, seg, axis=0)
+        out[first : last + 1, cols] = seg
+        out[np.ix_(~good, cols)] = np.nan
     return out.reshape(values.shape)
+
+
+@functools.lru_cache(maxsize=64)
+def _butter(order: int, wn: float) -> tuple[np.ndarray, np.ndarray]:
+    """Butterworth low-pass coefficients (b, a), designed once per order and cut-off."""
+    from scipy.signal import butter
+
+    b, a = butter(order, wn)
+    b.setflags(write=False)
+    a.setflags(write=False)
+    return b, a
 
 
 def derivative(values: np.ndarray, rate_hz: float) -> np.ndarray:

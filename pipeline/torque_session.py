@@ -218,12 +218,19 @@ def landing_curve(
     {s}_fy_N, {s}_cop_x_m``; ``info``: the landing window's, plus ``cutoff_hz``.
     """
     t = inputs.time_s
-    joints = {name: lowpass(v, GRID_RATE_HZ, cutoff_hz) for name, v in inputs.joints.items()}
-    fy = {s: lowpass(inputs.force_N[s], GRID_RATE_HZ, cutoff_hz) for s in SIDES}
+    # every input low-passed in one call (columns with the same gaps filtered together); the
+    # moment of the normal force about the origin is filtered like the force
+    raw = {
+        **{("joint", name): v for name, v in inputs.joints.items()},
+        **{("fy", s): inputs.force_N[s] for s in SIDES},
+        **{("moment", s): inputs.cop_x_m[s] * inputs.force_N[s] for s in SIDES},
+    }
+    low = _lowpass_together(raw, cutoff_hz)
+    joints = {name: low["joint", name] for name in inputs.joints}
+    fy = {s: low["fy", s] for s in SIDES}
     cop = {}
     for s in SIDES:
-        # the moment of the normal force about the origin is filtered like the force
-        moment = lowpass(inputs.cop_x_m[s] * inputs.force_N[s], GRID_RATE_HZ, cutoff_hz)
+        moment = low["moment", s]
         loaded = np.nan_to_num(fy[s]) >= min_force_N
         cop[s] = np.where(
             loaded, moment / np.where(loaded, fy[s], 1.0), joints[f"ANKLE_{s.upper()}"][:, 0]
@@ -257,6 +264,18 @@ def landing_curve(
         data[f"{s}_cop_x_m"] = cop[s][keep]
     units = {k: k.rsplit("_", 1)[1].replace("Nm", "N·m") for k in data}
     return TimeSeries(t[keep], data, units, [], {**inputs.info, "cutoff_hz": cutoff_hz})
+
+
+def _lowpass_together(arrays: dict, cutoff_hz: float) -> dict:
+    """:func:`~pipeline.filters.lowpass` of every array (first axis time, on the window grid),
+    in one call on their columns side by side: the same numbers as one call per array."""
+    flat = [np.asarray(v, dtype=float).reshape(len(v), -1) for v in arrays.values()]
+    low = lowpass(np.concatenate(flat, axis=1), GRID_RATE_HZ, cutoff_hz)
+    out, start = {}, 0
+    for (key, v), f in zip(arrays.items(), flat, strict=True):
+        out[key] = low[:, start : start + f.shape[1]].reshape(np.shape(v))
+        start += f.shape[1]
+    return out
 
 
 def _horizontal(inputs, joints, fy, cop, body, mass_kg, cutoff_hz, how, min_force_N):

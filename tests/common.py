@@ -4,7 +4,6 @@ file-tree hashes, and where a stage's outputs are."""
 from __future__ import annotations
 
 import hashlib
-import pickle
 from pathlib import Path
 
 from click.testing import CliRunner, Result
@@ -42,5 +41,6 @@ def stage_dir(unit_dir: Path, stage: str) -> Path:
 
 def stage_result(unit_dir: Path, stage: str):
     """The stored result of ``stage`` in a unit's folder."""
-    with open(stage_dir(unit_dir, stage) / "result.pkl", "rb") as fh:
-        return pickle.load(fh)
+    from pipeline.engine.store import read_result
+
+    return read_result(stage_dir(unit_dir, stage))

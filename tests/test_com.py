@@ -53,7 +53,7 @@ def test_rigid_flight_follows_the_parabola_and_accelerates_at_minus_g():
     assert out.info["quality"]["missing_share"] == 0.0
     masses = [s["mass_kg"] for s in out.info["segments"].values()]
     assert sum(masses) == pytest.approx(MASS)
-    assert out["seg_thigh_left_rot"].shape == (len(t), 3, 3)
+    assert out["seg_thigh_left_com_m"].shape == (len(t), 3)
 
 
 def test_short_gaps_are_filled_and_long_gaps_flagged():

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import pickle
-from types import SimpleNamespace
 
 import jsonschema
 import numpy as np
@@ -14,8 +12,10 @@ from mcap.reader import make_reader
 
 from cli.main import cli
 from pipeline.body import BodyModel
+from pipeline.engine.store import write_result
 from pipeline.events import Jump
 from pipeline.export_mcap import TOPICS, export_session_mcap, load_session_outputs
+from pipeline.session import load_session
 from pipeline.stages import BY_NAME
 from pipeline.stages.s01_ingest import IngestResult
 from pipeline.stages.s03_com import ComResult
@@ -23,6 +23,7 @@ from pipeline.stages.s04_sync import SyncResult
 from pipeline.stages.s05_events import EventsResult
 from pipeline.sync import ClockSync
 from pipeline.timeseries import Event, TimeSeries
+from tests.common import SAMPLE
 
 BONES = [
     ("PELVIS", "HIP_LEFT"),
@@ -221,7 +222,7 @@ def test_negative_times_are_shifted_and_recorded(tmp_path):
 
 
 def _session_out(tmp_path):
-    """A session output folder as the orchestrator writes it (stage results pickled)."""
+    """A session output folder as the orchestrator writes it (stage results stored)."""
     kin, _, belt, _ = _session()
     t = np.arange(200) / 100.0 + 99.0  # insole clock: 1 s behind the Kinect clock
     insoles = TimeSeries(
@@ -233,12 +234,8 @@ def _session_out(tmp_path):
             "right_cop": np.zeros((len(t), 2)),
         },
     )
-    session = SimpleNamespace(
-        insoles=insoles,
-        treadmill=belt,
-        subject=SimpleNamespace(id="S1", insole_size=6),
-        manifest={"id": "forward_none"},
-    )
+    # the ingest result is stored as its session folder (read again on loading): a real one
+    session = load_session(SAMPLE / "S1" / "forward_none")
     jump = Jump(
         takeoff_s=100.2,
         touchdown_s=100.5,
@@ -249,7 +246,7 @@ def _session_out(tmp_path):
     out = tmp_path / "out" / "S1" / "forward_none"
     clock = ClockSync(1.0, 0.0, 0.9, "ncc")
     results = {
-        "ingest": IngestResult(session),
+        "ingest": IngestResult.of(session),
         "sync": SyncResult(clock, clock.apply(insoles)),
         "com": ComResult(kin, BodyModel.for_subject(1.75, 70.0)),
         "events": EventsResult([jump], []),
@@ -257,8 +254,7 @@ def _session_out(tmp_path):
     for name, result in results.items():
         folder = out / BY_NAME[name].folder
         folder.mkdir(parents=True)
-        with open(folder / "result.pkl", "wb") as fh:
-            pickle.dump(result, fh)
+        write_result(folder, result)
     return out
 
 

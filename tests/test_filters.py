@@ -67,3 +67,25 @@ def test_design_cutoff_closed_form():
     assert zero_lag_design_hz(1.0, 1000.0) == pytest.approx(1.0 / c, rel=1e-4)
     with pytest.raises(ValueError):
         zero_lag_design_hz(15.0, 30.0)
+
+
+def test_lowpass_of_many_columns_equals_the_one_column_filter_bit_for_bit():
+    """Columns are filtered together when their gaps match: the same numbers as one column at
+    a time, for gapless columns, columns sharing a gap and columns with gaps of their own."""
+    rng = np.random.default_rng(7)
+    values = np.cumsum(rng.standard_normal((300, 3, 4)), axis=0)
+    values[40:45, 0] = np.nan  # a gap shared by the 4 columns of row 0
+    values[100:102, 2, 1] = np.nan  # a gap of one column
+    values[:20, 1, 3] = np.nan  # a late start
+    together = lowpass(values, 30.0, 6.0)
+    flat = values.reshape(300, -1)
+    one_by_one = np.column_stack([lowpass(flat[:, c], 30.0, 6.0) for c in range(flat.shape[1])])
+    np.testing.assert_array_equal(together.reshape(300, -1), one_by_one)
+    assert np.isnan(together[40:45, 0]).all() and np.isfinite(together[50:, 1, :3]).all()
+    # and a gapless column is scipy's one-dimensional filtfilt of it, exactly
+    from scipy.signal import butter, filtfilt
+
+    from pipeline.filters import zero_lag_design_hz
+
+    b, a = butter(2, zero_lag_design_hz(6.0, 30.0) / 15.0)
+    np.testing.assert_array_equal(together[:, 1, 1], filtfilt(b, a, values[:, 1, 1]))

@@ -5,9 +5,10 @@ parameters, and the keys of its upstream results (for a unit's first stage: the 
 unit's input files). Re-running with nothing changed does no work; changing one parameter
 reruns only the stages that read it and those downstream of them.
 
-A finished stage folder holds the stage's own files, ``result.pkl`` (the object handed
-downstream) and ``provenance.json`` (key, parameters, input keys, code version, package
-versions, timing); the folder counts as a cached result only when its provenance key matches.
+A finished stage folder holds the stage's own files, the stored result handed downstream
+(:mod:`pipeline.engine.store`) and ``provenance.json`` (key, parameters, input keys, code
+version, package versions, timing); the folder counts as a cached result only when its
+provenance key matches.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import contextlib
 import functools
 import hashlib
 import json
-import pickle
 import platform
 from collections.abc import Mapping
 from pathlib import Path
@@ -24,7 +24,6 @@ from typing import Any
 
 import pipeline
 
-RESULT_FILE = "result.pkl"
 PROVENANCE_FILE = "provenance.json"
 _CODE_SUFFIXES = (".py", ".toml", ".json")
 
@@ -77,24 +76,16 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def read_result(folder: Path, key: str | None = None) -> Any:
-    """The stored result of a finished stage folder; with ``key``, only if its provenance
-    key matches. Raises KeyError when there is none (missing, stale or unreadable)."""
+def stored_key(folder: Path) -> str | None:
+    """The key in a finished stage folder's provenance, or None when there is none."""
     try:
-        if key is not None:
-            if json.loads((folder / PROVENANCE_FILE).read_text())["key"] != key:
-                raise KeyError(key)
-        with open(folder / RESULT_FILE, "rb") as fh:
-            return pickle.load(fh)
-    except (OSError, ValueError, KeyError, EOFError, pickle.UnpicklingError, AttributeError,
-            ImportError) as err:  # fmt: skip
-        raise KeyError(key) from err
+        return json.loads((folder / PROVENANCE_FILE).read_text())["key"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
-def write_result(folder: Path, result: Any, provenance: Mapping[str, Any]) -> None:
-    """Store ``result`` and its provenance in a (temporary) stage folder."""
-    with open(folder / RESULT_FILE, "wb") as fh:
-        pickle.dump(result, fh, protocol=pickle.HIGHEST_PROTOCOL)
+def write_provenance(folder: Path, provenance: Mapping[str, Any]) -> None:
+    """Write a (temporary) stage folder's provenance."""
     (folder / PROVENANCE_FILE).write_text(
         json.dumps(dict(provenance), indent=2, sort_keys=True, default=str)
     )

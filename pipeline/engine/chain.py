@@ -9,7 +9,6 @@ units go on.
 
 from __future__ import annotations
 
-import contextlib
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
@@ -24,7 +23,12 @@ from pipeline.errors import JumplabError
 
 @dataclass
 class StageOutcome:
-    """What happened to one stage on one unit."""
+    """What happened to one stage on one unit.
+
+    The result of a stage that was cached, or that ran in another process, is read from its
+    folder when first asked for (:attr:`result`), so a run that finds everything up to date
+    reads no result at all, and worker processes hand back outcomes without their results.
+    """
 
     stage: str
     unit: str
@@ -32,9 +36,30 @@ class StageOutcome:
     seconds: float = 0.0
     reason: str = ""
     key: str = ""
-    result: Any = None
+    loaded: Any = field(default=None, repr=False)  # the result, once computed or read
     detail: str = ""  # the traceback of an internal error, for the run's log file
     folder: Path | None = None  # the stage's output folder (when it ran or was cached)
+
+    @property
+    def result(self) -> Any:
+        """The stage's result (None unless it ran or was cached); a stored result that cannot
+        be read is a :class:`JumplabError` naming its folder."""
+        if self.loaded is None and self.folder is not None and self.status in ("ran", "cached"):
+            try:
+                self.loaded = store.read_result(self.folder)
+            except KeyError as err:
+                raise JumplabError(
+                    f"cannot read the stage result ({err.__cause__}); rerun with --force",
+                    path=self.folder / store.RESULT_FILE,
+                ) from None
+        return self.loaded
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled (to another process) without a result that is stored in its folder."""
+        state = dict(self.__dict__)
+        if self.folder is not None:
+            state["loaded"] = None
+        return state
 
 
 @dataclass
@@ -63,7 +88,7 @@ def run_stage(
     stage: Stage,
     unit_dir: Path,
     unit: str,
-    inputs: dict[str, Any],
+    inputs: Mapping[str, Any],
     params: Mapping[str, Any],
     upstream_keys: Mapping[str, str],
     *,
@@ -79,10 +104,8 @@ def run_stage(
     unit_dir.mkdir(parents=True, exist_ok=True)
     store.recover(folder)
     key = cache.stage_key(stage.name, params, upstream_keys)
-    if not force or cached_only:
-        with contextlib.suppress(KeyError):
-            result = cache.read_result(folder, key)
-            return StageOutcome(stage.name, unit, "cached", key=key, result=result, folder=folder)
+    if (not force or cached_only) and _is_stored(folder, key):
+        return StageOutcome(stage.name, unit, "cached", key=key, folder=folder)
     if cached_only:
         raise JumplabError(
             f"stage {stage.name!r} has no up-to-date output for {unit}; run without --only first",
@@ -110,10 +133,20 @@ def run_stage(
         "versions": cache.package_versions(),
         "seconds": round(seconds, 3),
     }
-    cache.write_result(tmp, result, provenance)
+    store.write_result(tmp, result)
+    cache.write_provenance(tmp, provenance)
     store.swap_in(tmp, folder)
     return StageOutcome(
-        stage.name, unit, "ran", seconds=seconds, key=key, result=result, folder=folder
+        stage.name, unit, "ran", seconds=seconds, key=key, loaded=result, folder=folder
+    )
+
+
+def _is_stored(folder: Path, key: str) -> bool:
+    """Whether ``folder`` holds a finished result of this key (read when first needed)."""
+    return (
+        cache.stored_key(folder) == key
+        and (folder / store.RESULT_FILE).is_file()
+        and (folder / store.ARRAYS_FILE).is_file()
     )
 
 
@@ -163,12 +196,14 @@ def run_chain(
                 stage, unit_dir, unit, {}, params[stage.name], up_keys, cached_only=True
             )
         else:
-            inputs = {
-                **base_inputs,
-                **{n: outcomes[n].result for n in upstream},
-                "folders": {n: outcomes[n].folder for n in upstream},
-                "skipped": dict(skipped),
-            }
+            inputs = _Inputs(
+                {
+                    **base_inputs,
+                    "folders": {n: outcomes[n].folder for n in upstream},
+                    "skipped": dict(skipped),
+                },
+                {n: outcomes[n] for n in upstream},
+            )
             try:
                 outcome = run_stage(
                     stage, unit_dir, unit, inputs, params[stage.name], up_keys, force=force
@@ -193,6 +228,25 @@ def run_chain(
     return done
 
 
+class _Inputs(Mapping):
+    """A stage's inputs: the unit's base inputs and the results of the stages upstream, each
+    read from its folder only when the stage asks for it (not at all when it is cached)."""
+
+    def __init__(self, base: dict[str, Any], upstream: dict[str, StageOutcome]) -> None:
+        self._base, self._upstream = base, upstream
+
+    def __getitem__(self, name: str) -> Any:
+        if name in self._upstream:
+            return self._upstream[name].result
+        return self._base[name]
+
+    def __iter__(self):
+        return iter({**self._base, **self._upstream})
+
+    def __len__(self) -> int:
+        return len({**self._base, **self._upstream})
+
+
 def stored_results(unit_dir: Path, stages: Sequence[Stage]) -> dict[str, Any]:
     """The stored result of every stage of ``stages`` that has one in ``unit_dir``, by name
     (whatever its key: for reading a finished run's outputs). A result file that cannot be
@@ -200,12 +254,12 @@ def stored_results(unit_dir: Path, stages: Sequence[Stage]) -> dict[str, Any]:
     results: dict[str, Any] = {}
     for stage in stages:
         folder = unit_dir / stage.folder
-        if not (folder / cache.RESULT_FILE).is_file():
+        if not (folder / store.RESULT_FILE).is_file():
             continue
         try:
-            results[stage.name] = cache.read_result(folder)
+            results[stage.name] = store.read_result(folder)
         except KeyError as err:
             raise JumplabError(
-                f"cannot read the stage result ({err.__cause__})", path=folder / cache.RESULT_FILE
+                f"cannot read the stage result ({err.__cause__})", path=folder / store.RESULT_FILE
             ) from None
     return results
