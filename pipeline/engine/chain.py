@@ -142,12 +142,9 @@ def run_stage(
 
 
 def _is_stored(folder: Path, key: str) -> bool:
-    """Whether ``folder`` holds a finished result of this key (read when first needed)."""
-    return (
-        cache.stored_key(folder) == key
-        and (folder / store.RESULT_FILE).is_file()
-        and (folder / store.ARRAYS_FILE).is_file()
-    )
+    """Whether ``folder`` holds a finished result of this key (read when first needed); a
+    missing or truncated result file makes the stage run again."""
+    return cache.stored_key(folder) == key and store.is_complete(folder)
 
 
 def _check_result(stage: Stage, result: Any) -> None:

@@ -151,6 +151,18 @@ def write_result(folder: Path, result: Any) -> None:
     np.savez_compressed(folder / ARRAYS_FILE, **pickler.arrays)
 
 
+def is_complete(folder: Path) -> bool:
+    """Whether ``folder`` holds both files of a stored result and the arrays file's index is
+    readable (a truncated file is not: its zip directory is at the end). Cheap: reads no array."""
+    try:
+        if (folder / RESULT_FILE).stat().st_size == 0:
+            return False
+        with zipfile.ZipFile(folder / ARRAYS_FILE):
+            return True
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
 def read_result(folder: Path) -> Any:
     """The result stored by :func:`write_result` in ``folder``. Raises KeyError (its cause the
     reason) when it is missing or cannot be read."""

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.engine.chain import run_chain
+from pipeline.engine.chain import run_chain, run_stage
 from pipeline.engine.declare import Stage
 from pipeline.engine.store import ARRAYS_FILE, RESULT_FILE, read_result, write_result
 from pipeline.stages.common import Figure
@@ -117,3 +117,15 @@ def test_ingest_and_align_results_are_stored_as_recipes_and_read_back_equal(tmp_
     for name in lab.channels:
         np.testing.assert_array_equal(back.kinect_lab[name], lab[name])
     np.testing.assert_array_equal(back.ingest.session.insoles.time, session.insoles.time)
+
+
+def test_a_truncated_cached_result_makes_its_stage_run_again(tmp_path):
+    source = Stage(1, "source", "session", _source)
+    first = run_stage(source, tmp_path, "u", {}, {}, {"in": "h"})
+    arrays = first.folder / ARRAYS_FILE
+    data = arrays.read_bytes()
+    assert run_stage(source, tmp_path, "u", {}, {}, {"in": "h"}).status == "cached"
+    arrays.write_bytes(data[:-100])
+    again = run_stage(source, tmp_path, "u", {}, {}, {"in": "h"})
+    assert again.status == "ran" and again.result.curves[0].time.shape == (500,)
+    assert read_result(again.folder).curves[0].time.shape == (500,)
