@@ -5,6 +5,7 @@ Commands are registered by name in ``COMMANDS`` and imported only when used (or 
 and everything heavy (numpy, numba, matplotlib) inside the command function.
 
 Every :class:`~pipeline.errors.JumplabError` becomes one sentence on stderr and exit status 2.
+The global options (:data:`GLOBAL_FLAGS`) may stand before or after the subcommand.
 """
 
 from __future__ import annotations
@@ -29,10 +30,30 @@ COMMANDS: dict[str, str] = {
     "torque2d": "cli.torque2d:torque2d",
     "validate": "cli.validate:validate_command",
 }
+GLOBAL_FLAGS = ("-q", "--quiet", "-v", "--verbose")
+"""Flags of the ``jumplab`` group that are also accepted after the subcommand."""
 
 
 class LazyGroup(click.Group):
     """A click group whose subcommands live in ``COMMANDS`` and are imported on demand."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        """Move the global flags found after the subcommand (up to a ``--``) to the front."""
+        end = args.index("--") if "--" in args else len(args)
+        flags = [a for a in args[:end] if a in GLOBAL_FLAGS]
+        rest = [a for a in args[:end] if a not in GLOBAL_FLAGS] + args[end:]
+        return super().parse_args(ctx, flags + rest)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The command list with each command's whole first sentence (click cuts at ~45 chars)."""
+        rows = []
+        for name in self.list_commands(ctx):
+            command = self.get_command(ctx, name)
+            if command is not None and not command.hidden:
+                rows.append((name, command.get_short_help_str(limit=1000)))
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return sorted(COMMANDS)
@@ -59,8 +80,10 @@ class LazyGroup(click.Group):
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="jumplab")
-@click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr.")
-@click.option("-v", "--verbose", is_flag=True, help="Debug messages on stderr.")
+@click.option("-q", "--quiet", is_flag=True, help="Only errors on stderr (also after the command).")
+@click.option(
+    "-v", "--verbose", is_flag=True, help="Debug messages on stderr (also after the command)."
+)
 def cli(quiet: bool, verbose: bool) -> None:
     """jumplab: jump-landing analysis for self-paced treadmills.
 

@@ -7,6 +7,11 @@ from pathlib import Path
 
 import click
 
+from pipeline.stages import SESSION_STAGES, STAGES
+
+_SESSION_NAMES = ", ".join(s.name for s in SESSION_STAGES)
+_ALL_NAMES = ", ".join(s.name for s in STAGES)
+
 
 def _echo_outcome(outcome) -> None:
     extra = f" ({outcome.seconds:.1f} s)" if outcome.status == "ran" else ""
@@ -19,20 +24,23 @@ def _echo_outcome(outcome) -> None:
 @click.option(
     "--out", "out_dir", required=True, type=click.Path(path_type=Path), help="Output folder."
 )
-@click.option("--until", default=None, help="Stop after this stage.")
-@click.option("--only", default=None, help="Run only this stage (earlier ones must be up to date).")
+@click.option("--until", default=None, help=f"Stop after this stage: {_SESSION_NAMES}.")
+@click.option(
+    "--only", default=None, help="Run only this stage (the earlier ones must be up to date)."
+)
 @click.option("--force", is_flag=True, help="Recompute even when the cached outputs are current.")
 def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, force: bool) -> None:
     """Run the session pipeline on SESSION_DIR; outputs under OUT/<subject>/<session>/."""
     from pipeline.engine.lock import output_lock, run_log
     from pipeline.errors import JumplabError
-    from pipeline.runner import check_out_dir, run_session, session_subject
+    from pipeline.runner import check_out_dir, check_stage_names, run_session, session_subject
 
     subject = session_subject(session_dir)
     check_out_dir(out_dir, [session_dir])
+    check_stage_names(until, only)
     unit_dir = out_dir / subject.id / Path(session_dir).resolve().name
-    click.echo(f"jumplab: session {session_dir} -> {unit_dir}", err=True)
     with output_lock(out_dir), run_log(out_dir):
+        click.echo(f"jumplab: session {session_dir} -> {unit_dir}", err=True)
         result = run_session(
             session_dir,
             unit_dir,
@@ -44,7 +52,7 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
         )
     if result.error:
         raise JumplabError(result.error.rstrip("."))
-    pdf = _report_pdf(result, "report_session")
+    pdf = _report_pdf(result, "report_session", only)
     click.echo(f"session report: {pdf}" if pdf else str(unit_dir))
 
 
@@ -56,21 +64,26 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
 @click.option(
     "--jobs", default=1, show_default=True, type=click.IntRange(1, 64), help="Sessions in parallel."
 )
-@click.option("--until", default=None, help="Stop after this stage.")
-@click.option("--only", default=None, help="Run only this stage (earlier ones must be up to date).")
+@click.option("--until", default=None, help=f"Stop after this stage: {_ALL_NAMES}.")
+@click.option(
+    "--only", default=None, help="Run only this stage (the earlier ones must be up to date)."
+)
 @click.option("--force", is_flag=True, help="Recompute even when the cached outputs are current.")
 @click.option("--scheduler", default=None, help="Address of a Dask scheduler to run sessions on.")
 def study(study_toml: Path, out_dir: Path, jobs: int, until, only, force: bool, scheduler) -> None:
     """Run every session of STUDY_TOML, then the study-level stages; outputs under OUT/."""
     from pipeline.errors import JumplabError
-    from pipeline.runner import check_out_dir, run_study
+    from pipeline.runner import check_out_dir, check_stage_names, run_study
 
     if not Path(study_toml).is_file():  # before judging --out against its folder
         found = "a folder" if Path(study_toml).is_dir() else "nothing"
-        raise JumplabError(f"expected a study.toml file, found {found}", path=study_toml)
+        inside = Path(study_toml) / "study.toml"
+        hint = f"; did you mean {inside}?" if inside.is_file() else ""
+        raise JumplabError(f"expected a study.toml file, found {found}{hint}", path=study_toml)
     check_out_dir(out_dir, [Path(study_toml).parent])
+    check_stage_names(until, only, study=True)
     quiet = (click.get_current_context().find_root().obj or {}).get("quiet", False)
-    with _SessionProgress(quiet) as progress:
+    with _Progress(quiet) as progress:
         results = run_study(
             study_toml,
             out_dir,
@@ -79,7 +92,8 @@ def study(study_toml: Path, out_dir: Path, jobs: int, until, only, force: bool, 
             only=only,
             force=force,
             scheduler=scheduler,
-            progress=progress,
+            progress=progress.session,
+            stage_progress=progress.stage,
         )
     failed = [r for r in results if r.error]
     if failed:
@@ -90,17 +104,24 @@ def study(study_toml: Path, out_dir: Path, jobs: int, until, only, force: bool, 
     classified = study_result.result("classify") if study_result else None
     if classified is not None:
         click.echo(_accuracy_line(classified.metrics))
-    sessions = [p for r in results if r.unit != "study" and (p := _report_pdf(r, "report_session"))]
+    sessions = [
+        p for r in results if r.unit != "study" and (p := _report_pdf(r, "report_session", only))
+    ]
     if sessions:
         click.echo(f"session reports ({len(sessions)}): {_pattern(sessions)}")
-    pdf = _report_pdf(study_result, "report") if study_result else None
-    click.echo(f"study report: {pdf}" if pdf else str(out_dir))
+    pdf = _report_pdf(study_result, "report", only) if study_result else None
+    click.echo(
+        f"study report: {pdf}" if pdf else f"outputs: {out_dir} (index: {out_dir / 'README.md'})"
+    )
 
 
-def _report_pdf(result, stage: str) -> Path | None:
-    """The PDF a report stage of this unit made (now or cached), or None."""
+def _report_pdf(result, stage: str, only: str | None) -> Path | None:
+    """The PDF a report stage of this unit made (now or cached) in a run that built it (not
+    one of ``--only`` another stage), or None."""
     outcome = result.outcome(stage)
-    return None if outcome is None else outcome.folder / outcome.result.pdf
+    if outcome is None or outcome.result is None or only not in (None, stage):
+        return None
+    return outcome.folder / outcome.result.pdf
 
 
 def _pattern(paths: list[Path]) -> Path:
@@ -122,30 +143,52 @@ def _accuracy_line(metrics) -> str:
     return "classification accuracy vs observed labels: " + ", ".join(parts[1:] + parts[:1])
 
 
-class _SessionProgress:
-    """Progress of ``jumplab study`` on stderr: a bar on a terminal, one line per unit always."""
+class _Progress:
+    """Progress of ``jumplab study`` on stderr: on a terminal a bar over the sessions, then one
+    over the study stages; otherwise one line per session and one per study stage."""
 
     def __init__(self, quiet: bool):
         self.quiet, self.bar, self.lines = quiet, None, []
+        self.tty = sys.stderr.isatty()
 
     def __enter__(self):
         return self
 
-    def __call__(self, result, done: int, total: int) -> None:
+    def _bar(self, total: int, label: str):
+        if self.bar is not None and self.bar.label != label:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+        if self.bar is None:
+            self.bar = click.progressbar(length=total, label=label, file=sys.stderr)
+            self.bar.__enter__()
+        return self.bar
+
+    def session(self, result, done: int, total: int) -> None:
+        """One session (or the study unit, at the end) finished."""
         from pipeline.runner import describe
 
+        if self.quiet or result.unit == "study":
+            return
+        if not self.tty:
+            click.echo(describe(result), err=True)
+            return
+        self.lines.append(describe(result))
+        self._bar(total, "sessions").update(1)
+
+    def stage(self, outcome, done: int, total: int) -> None:
+        """One study stage finished (ran, cached, skipped or failed)."""
         if self.quiet:
             return
-        line = describe(result)
-        if not sys.stderr.isatty():
+        extra = f" ({outcome.seconds:.1f} s)" if outcome.status == "ran" else ""
+        reason = f": {outcome.reason}" if outcome.reason else ""
+        line = f"study: {outcome.stage} {outcome.status}{extra}{reason} [{done}/{total}]"
+        if not self.tty:
             click.echo(line, err=True)
             return
         self.lines.append(line)
-        if self.bar is None:
-            self.bar = click.progressbar(length=total, label="sessions", file=sys.stderr)
-            self.bar.__enter__()
-        if result.unit != "study":
-            self.bar.update(1)
+        bar = self._bar(total, "study stages")
+        bar.label = "study stages"
+        bar.update(1)
 
     def __exit__(self, *exc) -> None:
         if self.bar is not None:

@@ -121,3 +121,40 @@ def save(fig, path: str | Path) -> Path:
         return save_figure(path, fig)
     finally:
         pyplot().close(fig)
+
+
+def session_traces(insoles, com, jumps, *, title: str = ""):
+    """The session at a glance (docs/model.md §13): total insole force (N) with the detected
+    take-offs and touchdowns, and the CoM's height and forward position (m, lab frame), on
+    the Kinect clock (s). ``insoles``: the synced insole series (``left_force_N``,
+    ``right_force_N``) or None; ``com``: the com stage's series (``com_m``) or None;
+    ``jumps``: the events stage's jumps (``takeoff_s``, ``touchdown_s``). Returns the figure."""
+    rows = int(insoles is not None) + int(com is not None)
+    fig, axes = new_figure(max(rows, 1), 1, height_in=2.3 * max(rows, 1), sharex=True)
+    axes = list(axes[:, 0])
+    if insoles is not None:
+        ax = axes.pop(0)
+        force = sum(
+            np.nan_to_num(np.asarray(insoles[f"{s}_force_N"], dtype=float))
+            for s in ("left", "right")
+            if f"{s}_force_N" in insoles
+        )
+        ax.plot(insoles.time, force, color="0.25", lw=0.8, label="total insole force")
+        for name, attr, marker, color in (
+            ("take-off", "takeoff_s", "v", "tab:blue"),
+            ("touchdown", "touchdown_s", "^", "tab:red"),
+        ):
+            t = np.array([getattr(j, attr) for j in jumps], dtype=float)
+            ax.plot(t, np.zeros_like(t), marker, color=color, ms=5, ls="none", label=name)
+        label(ax, "time, Kinect clock (s)", "force (N)", title or None)
+        ax.legend(loc="upper right", ncols=3, frameon=False)
+    if com is not None:
+        ax = axes.pop(0)
+        xyz = np.asarray(com["com_m"], dtype=float)
+        ax.plot(com.time, xyz[:, 1], color="goldenrod", label="CoM height y")
+        ax.plot(com.time, xyz[:, 0], color="tab:purple", label="CoM forward x")
+        for j in jumps:
+            ax.axvline(j.touchdown_s, color="tab:red", lw=0.5, alpha=0.5)
+        label(ax, "time, Kinect clock (s)", "CoM position (m)")
+        ax.legend(loc="upper right", ncols=2, frameon=False)
+    return fig

@@ -23,6 +23,7 @@ from pipeline.engine.chain import StageOutcome, UnitResult, run_chain
 from pipeline.engine.declare import resolve_params, select_stages
 from pipeline.engine.lock import output_lock, run_log
 from pipeline.errors import JumplabError
+from pipeline.report.index import write_index
 
 log = logging.getLogger("jumplab")
 
@@ -78,6 +79,14 @@ def check_out_dir(out_dir: Path, input_dirs: Sequence[Path]) -> None:
                 "another --out",
                 path=out_dir,
             )
+
+
+def check_stage_names(until: str | None, only: str | None, *, study: bool = False) -> None:
+    """Refuse an ``--until``/``--only`` that names no stage (no session stage for ``run``),
+    before anything is written."""
+    from pipeline.stages import SESSION_STAGES, STAGES
+
+    select_stages(STAGES if study else SESSION_STAGES, until, only)
 
 
 def run_session(
@@ -148,9 +157,15 @@ def run_study(
     only: str | None = None,
     force: bool = False,
     scheduler: str | None = None,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[UnitResult, int, int], None] | None = None,
+    stage_progress: Callable[[StageOutcome, int, int], None] | None = None,
 ) -> list[UnitResult]:
-    """Every session of the study (in parallel with ``jobs``), then the study stages."""
+    """Every session of the study (in parallel with ``jobs``), then the study stages.
+
+    ``progress(result, done, total)`` is called as each session finishes (and once with the
+    study's result); ``stage_progress(outcome, done, total)`` as each study stage does.
+    The run ends by writing the output index ``OUT/README.md`` (:mod:`pipeline.report.index`).
+    """
     from pipeline.session import load_study
     from pipeline.stages import SESSION_STAGES, STAGES, STUDY_STAGES
 
@@ -188,6 +203,13 @@ def run_study(
         study_stages, study_only = _study_selection(STUDY_STAGES, session_names, until, only)
         if study_stages:
             base_keys = {f"{r.unit}/{o.stage}": o.key for r in results for o in r.outcomes if o.key}
+            finished: list[StageOutcome] = []
+
+            def stage_done(outcome: StageOutcome) -> None:
+                finished.append(outcome)
+                if stage_progress:
+                    stage_progress(outcome, len(finished), len(study_stages))
+
             study_result = run_chain(
                 study_stages,
                 out_dir / "study",
@@ -197,11 +219,13 @@ def run_study(
                 params,
                 only=study_only,
                 force=force,
+                progress=stage_done,
             )
             _log_unit(study_result)
             if progress:
                 progress(study_result, len(results), len(jobs_args))
             results.append(study_result)
+        write_index(out_dir, results)
     return results
 
 

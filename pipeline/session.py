@@ -132,10 +132,19 @@ def load_session_manifest(folder: str | Path, *, subject: Subject | None = None)
     if root.is_file() and root.name == "session.json":
         root = root.parent
     manifest_path = root / "session.json"
+    if root.is_file():
+        raise JumplabError(
+            "expected a session folder (holding session.json), found a file", path=root
+        )
     if not root.is_dir():
         raise JumplabError("no such session folder", path=root)
     if not manifest_path.is_file():
-        raise JumplabError("no session.json in the session folder", path=root)
+        hint = (
+            f"; it holds a study: jumplab study {root / 'study.toml'}"
+            if (root / "study.toml").is_file()
+            else ""
+        )
+        raise JumplabError(f"no session.json in the session folder{hint}", path=root)
     manifest = read_json(manifest_path)
     raise_first(
         session_problems(manifest, manifest_path, subject_id=subject.id if subject else None)

@@ -79,10 +79,10 @@ FIT_COLUMNS = [
     "r2",
     "n_samples",
     "n_jumps",
-    "k1_ci_low",
-    "k1_ci_high",
-    "k2_ci_low",
-    "k2_ci_high",
+    "k1_ci_low_N_per_m",
+    "k1_ci_high_N_per_m",
+    "k2_ci_low_Nm_per_rad",
+    "k2_ci_high_Nm_per_rad",
     "damping_Ns_per_m",
 ]
 
@@ -304,7 +304,8 @@ def fit_stiffness(
     -------
     DataFrame
         One row per phase: ``subject, phase, k1_N_per_m, k2_Nm_per_rad, r2`` (of the 1/k fit),
-        ``n_samples, n_jumps, k1_ci_low, k1_ci_high, k2_ci_low, k2_ci_high`` and
+        ``n_samples, n_jumps``, ``k1_ci_low_N_per_m``, ``k1_ci_high_N_per_m``,
+        ``k2_ci_low_Nm_per_rad``, ``k2_ci_high_Nm_per_rad`` and
         ``damping_Ns_per_m`` (mean ascent D used, concentric row only). Non-positive fitted
         coefficients give NaN stiffness; without a physical eccentric fit (both coefficients
         positive) the ascent damping is unknown and the concentric row is NaN too.
@@ -340,10 +341,10 @@ def fit_stiffness(
                 "r2": r2,
                 "n_samples": int(n_samples),
                 "n_jumps": int(n_jumps),
-                "k1_ci_low": ci[0][0],
-                "k1_ci_high": ci[0][1],
-                "k2_ci_low": ci[1][0],
-                "k2_ci_high": ci[1][1],
+                "k1_ci_low_N_per_m": ci[0][0],
+                "k1_ci_high_N_per_m": ci[0][1],
+                "k2_ci_low_Nm_per_rad": ci[1][0],
+                "k2_ci_high_Nm_per_rad": ci[1][1],
                 "damping_Ns_per_m": damping,
             }
         )

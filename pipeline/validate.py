@@ -37,7 +37,13 @@ def validate_path(path: str | Path, *, warnings: list[str] | None = None) -> lis
     problems: list[JumplabError] = []
     seen: list[tuple[str, TimeSeries]] = []
     try:
-        if path.is_dir() or path.name == "session.json":
+        if (
+            path.is_dir()
+            and not (path / "session.json").is_file()
+            and (path / "study.toml").is_file()
+        ):
+            problems += _validate_study(path / "study.toml", seen)  # a study folder
+        elif path.is_dir() or path.name == "session.json":
             problems += _validate_session(path if path.is_dir() else path.parent, None, seen)
         elif path.suffix == ".toml":
             problems += _validate_study(path, seen)

@@ -8,7 +8,7 @@ import pytest
 
 from pipeline.constants import GRAVITY_MPS2 as G
 from pipeline.events import detect_jumps
-from pipeline.report.pdf import quality_sections
+from pipeline.report.quality import quality_sections
 from pipeline.stages import defaults
 from pipeline.timeseries import TimeSeries
 

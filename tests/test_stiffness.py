@@ -117,8 +117,8 @@ def test_noise_free_recovery_is_exact_and_ci_narrow(rate_hz):
         assert abs(e1) < 1e-3 and abs(e2) < 1e-3, (phase, e1, e2)
     for _, row in fit.iterrows():
         k1, k2 = TRUTH[row["phase"]]
-        for name, truth in (("k1", k1), ("k2", k2)):
-            low, high = row[f"{name}_ci_low"], row[f"{name}_ci_high"]
+        for name, truth, unit in (("k1", k1, "N_per_m"), ("k2", k2, "Nm_per_rad")):
+            low, high = row[f"{name}_ci_low_{unit}"], row[f"{name}_ci_high_{unit}"]
             # contains the truth, up to 1e-4: the lowest point (which sets the ascent damping D)
             # is known only on the sample grid, a bias of about 5e-5 on the concentric k2
             assert low <= truth * (1 + 1e-4) and high >= truth * (1 - 1e-4), (row["phase"], name)
@@ -136,8 +136,8 @@ def test_noisy_recovery_within_10_percent_at_100_hz():
         assert abs(e1) < 0.10 and abs(e2) < 0.10, (phase, e1, e2)
     for _, row in fit.iterrows():
         assert 0.0 <= row["r2"] <= 1.0
-        assert row["k1_ci_low"] <= row["k1_N_per_m"] <= row["k1_ci_high"]
-        assert row["k2_ci_low"] <= row["k2_Nm_per_rad"] <= row["k2_ci_high"]
+        assert row["k1_ci_low_N_per_m"] <= row["k1_N_per_m"] <= row["k1_ci_high_N_per_m"]
+        assert row["k2_ci_low_Nm_per_rad"] <= row["k2_Nm_per_rad"] <= row["k2_ci_high_Nm_per_rad"]
 
 
 def test_noisy_recovery_at_50_hz_k1_within_10_percent():

@@ -1,4 +1,5 @@
-"""One PDF report per session or study: cover, data quality, figures, tables.
+"""One PDF report per session or study: a summary page, data quality, then one section per
+analysis (its figures with their captions, its tables), laid out by :mod:`pipeline.report.layout`.
 
 Built with matplotlib's ``PdfPages`` on A4 portrait pages (no pyplot, so no global state). The
 file is byte-stable: the same inputs give the same bytes (no creation date, fixed producer,
@@ -7,29 +8,24 @@ the text can be searched and copied). Written atomically (:mod:`pipeline.io.atom
 
 Page plan, in order:
 
-1. cover: the title and the ``cover`` items (study, subject, session, date...) and the
-   software version;
-2. data quality: each section of ``quality`` with its rows (label, value); continued on more
-   pages when longer than :data:`QUALITY_LINES_PER_PAGE` lines;
-3. figures with their captions: a figure whose height/width is at most
-   :data:`HALF_PAGE_ASPECT` is "wide" and shares its page with a following wide figure; every
-   other figure gets a page of its own;
-4. tables: cut into blocks of at most :data:`TABLE_ROWS_PER_PAGE` rows and
-   :data:`TABLE_COLUMNS_PER_PAGE` columns; when columns must be split, the leading
-   text/integer columns (the row identifiers, up to :data:`TABLE_KEY_COLUMNS`) are repeated
-   in every block. Blocks go top-down onto pages of :data:`TABLE_PAGE_LINES` lines (a block
-   takes its rows + 3 lines), in order: all column groups of the first rows, then the next
-   rows. Numbers are rounded by the unit suffix of their column name (:func:`format_value`).
+1. summary page: the title, the ``cover`` items (study, subject, session, date...), the software
+   version and the ``summary`` section (key numbers and small tables), nothing else;
+2. data quality: each section of ``quality`` with its rows (label, value), split between rows
+   over as many pages as it needs;
+3. the ``sections``, each starting on a new page: heading, text, figures (each with its caption
+   directly below, on the same page), tables (title and caption above, one header of human
+   names with units, :func:`header`; never split by columns, split between rows with
+   "(continued)"), then thumbnails of the QC images tiled into one picture per page.
 
-Every page carries "title — page i of n".
+Numbers are rounded by the unit suffix of their column name (:func:`format_value`). Every page
+carries "title — page i of n".
 """
 
 from __future__ import annotations
 
 import io
-import textwrap
 from collections.abc import Mapping, Sequence
-from functools import partial
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,18 +35,13 @@ import pandas as pd
 from pipeline import __version__
 from pipeline.errors import JumplabError
 from pipeline.io.atomic import atomic_open
+from pipeline.report import layout
+from pipeline.report.quality import quality_text
 
-A4_PORTRAIT_IN = (8.27, 11.69)
-QUALITY_LINES_PER_PAGE = 46
-MAX_REJECTED_ROWS = 10
-HALF_PAGE_ASPECT = 0.62
-TABLE_ROWS_PER_PAGE = 32
-TABLE_PAGE_LINES = TABLE_ROWS_PER_PAGE + 3
-"""Table page grid: a block takes a two-line header, its rows and one blank line."""
-TABLE_COLUMNS_PER_PAGE = 9
-TABLE_KEY_COLUMNS = 4
 FIGURE_DPI = 150
 TEXT_CELL_CHARS = 28
+THUMBNAIL_STEP = 3
+"""QC thumbnails keep every 3rd pixel of the sheet in each direction (1800 x 960 -> 600 x 320)."""
 
 # decimals by unit suffix of a column name (the longest matching suffix wins)
 DECIMALS_BY_SUFFIX = {
@@ -102,132 +93,63 @@ def format_value(column: str, value: Any) -> str:
     return text if len(text) <= TEXT_CELL_CHARS else text[: TEXT_CELL_CHARS - 1] + "…"
 
 
-def _quality_text(value: Any) -> str:
-    if isinstance(value, float | np.floating):
-        return "–" if np.isnan(value) else f"{value:.4g}"
-    return str(value)
+UNIT_BY_SUFFIX = {
+    "_N_per_m": "N/m",
+    "_Nm_per_rad": "N·m/rad",
+    "_Ns_per_m": "N·s/m",
+    "_Nms": "N·m·s",
+    "_Nm": "N·m",
+    "_N": "N",
+    "_kPa": "kPa",
+    "_mps2": "m/s²",
+    "_mps": "m/s",
+    "_radps": "rad/s",
+    "_rad": "rad",
+    "_deg": "°",
+    "_m": "m",
+    "_s": "s",
+    "_Hz": "Hz",
+    "_hz": "Hz",
+    "_kg": "kg",
+    "_pct": "%",
+}
+HEADER_WORDS = {"r2": "R²", "n": "n", "ci": "CI", "vx0": "vx0", "vy0": "vy0", "x0": "x0"}
+HEADER_CHARS = 12
 
 
-def _pct(share: float) -> str:
-    return f"{100.0 * share:.1f} %"
+def header(column: str) -> list[str]:
+    """The human header of a table column, wrapped in lines of about 12 characters: words of
+    the name without its unit suffix, then the unit in brackets (``k2_ci_low_Nm_per_rad`` ->
+    ``k2 CI low``, ``(N·m/rad)``; ``touchdown_s`` -> ``touchdown (s)``; ``r2`` -> ``R²``)."""
+    matches = [s for s in UNIT_BY_SUFFIX if column.endswith(s) and len(column) > len(s)]
+    suffix = max(matches, key=len) if matches else ""
+    stem = column[: len(column) - len(suffix)] if suffix else column
+    words = [HEADER_WORDS.get(w, w) for w in stem.split("_") if w]
+    if suffix:
+        words.append(f"({UNIT_BY_SUFFIX[suffix]})")
+    lines: list[str] = []
+    for word in words:
+        if lines and len(lines[-1]) + 1 + len(word) <= HEADER_CHARS:
+            lines[-1] += " " + word
+        else:
+            lines.append(word)
+    return lines or [column]
 
 
-def quality_sections(
-    *,
-    jump_detection: Mapping[str, Any] | None = None,
-    kinect: Mapping[str, Any] | None = None,
-    com: Mapping[str, Any] | None = None,
-    lab_frame: Mapping[str, Any] | None = None,
-    sync: Mapping[str, Any] | None = None,
-    skipped: Mapping[str, str] | None = None,
-    recordings: Mapping[str, Sequence[str]] | None = None,
-) -> dict[str, dict[str, str]]:
-    """The ``quality`` argument of :func:`build_report` from the stages' plain summaries.
+@dataclass(frozen=True)
+class Section:
+    """One analysis of a report: its heading, a short text, label/value ``rows``, figures ``(png path or matplotlib
+    Figure, caption)``, tables ``(title, DataFrame, caption)`` and QC thumbnails ``(png path,
+    label)`` with one caption for all of them."""
 
-    Parameters (each optional; a missing one gives no section, except ``skipped``)
-    ----------
-    jump_detection
-        The events stage's result: ``jumps`` (the jumps found), ``rejected``
-        (:class:`pipeline.events.RejectedFlight`, the low-force intervals not counted as jumps;
-        the first ``MAX_REJECTED_ROWS`` are listed) and optionally ``body_weight``
-        (:class:`pipeline.jump_measures.BodyWeight`: value, source and the quiet standing it
-        was taken from, or why there is none).
-    kinect
-        The Kinect series' ``info`` (:func:`pipeline.io.kinect.read_kinect_json`): ``frames``,
-        ``frames_without_body``, ``frame_id_gaps``, ``body_ids``, ``chosen_body_id``,
-        ``warnings``.
-    com
-        The com stage's ``info["quality"]``: shares (0-1) ``missing_share``,
-        ``low_confidence_share``, ``filled_share``, ``gap_share``; ``longest_gap_s``;
-        ``duplicate_frames``.
-    lab_frame
-        ``LabFrame.as_dict()`` of the align stage: ``method``, ``tilt_residual_deg``,
-        ``foot_height_m``.
-    sync
-        ``ClockSync.as_dict()`` of the sync stage: ``offset_s``, ``drift`` (dimensionless),
-        ``confidence``, ``method``, ``peak_correlation``, ``windows_used``.
-    skipped
-        Stage name -> the reason it was skipped; "none" when empty.
-    recordings
-        Stream name (``"insoles"``, ``"treadmill"``) -> its ``info["warnings"]``, including
-        those the stages added (e.g. the sync stage's coverage and body-weight checks).
-    """
-    out: dict[str, dict[str, str]] = {}
-    if jump_detection is not None:
-        rejected = list(jump_detection["rejected"])
-        rows = {
-            "jumps found": str(len(jump_detection["jumps"])),
-            "low-force intervals not counted": str(len(rejected)),
-        }
-        bw = jump_detection.get("body_weight")
-        if bw is not None:
-            value = "unknown" if bw.value_N is None else f"{bw.value_N:.0f} N"
-            rows["body weight"] = f"{value} ({bw.source}): {bw.note}"
-        for r in rejected[:MAX_REJECTED_ROWS]:
-            rows[f"not counted at {r.start_s:.2f} s"] = f"{1000 * r.duration_s:.0f} ms, {r.reason}"
-        if len(rejected) > MAX_REJECTED_ROWS:
-            rows["not counted, further"] = f"{len(rejected) - MAX_REJECTED_ROWS} (events stage CSV)"
-        out["Jump detection"] = rows
-    if kinect is not None:
-        rows = {}
-        if "frames" in kinect:
-            frames = int(kinect["frames"])
-            missing = int(kinect.get("frames_without_body", 0))
-            share = missing / frames if frames else 0.0
-            rows["body frames"] = str(frames)
-            rows["frames without a body"] = f"{missing} ({_pct(share)})"
-        if "frame_id_gaps" in kinect:
-            rows["dropped captures (frame id gaps)"] = str(kinect["frame_id_gaps"])
-        if kinect.get("body_ids"):
-            ids = ", ".join(str(i) for i in kinect["body_ids"])
-            rows["body ids seen"] = f"{ids} (chosen: {kinect.get('chosen_body_id')})"
-        for k, warning in enumerate(kinect.get("warnings", []), start=1):
-            rows[f"warning {k}"] = str(warning)
-        out["Kinect body tracking"] = rows
-    if com is not None:
-        labels = {
-            "missing_share": "tracked joints missing",
-            "low_confidence_share": "low-confidence joints",
-            "filled_share": "samples filled (short gaps)",
-            "gap_share": "samples in long gaps (NaN)",
-        }
-        rows = {label: _pct(com[key]) for key, label in labels.items() if key in com}
-        if "longest_gap_s" in com:
-            rows["longest gap"] = f"{com['longest_gap_s']:.3f} s"
-        if "duplicate_frames" in com:
-            rows["duplicate frames dropped"] = str(com["duplicate_frames"])
-        out["Skeleton and CoM"] = rows
-    if lab_frame is not None:
-        rows = {"method": str(lab_frame.get("method", ""))}
-        if "tilt_residual_deg" in lab_frame:
-            rows["frame tilt residual"] = f"{lab_frame['tilt_residual_deg']:.2f}°"
-        if "foot_height_m" in lab_frame:
-            rows["foot height above the floor"] = f"{1000 * lab_frame['foot_height_m']:.0f} mm"
-        out["Lab frame"] = rows
-    if sync is not None:
-        rows = {"method": str(sync.get("method", ""))}
-        if "offset_s" in sync:
-            rows["insole clock offset"] = f"{sync['offset_s']:+.3f} s"
-        if "drift" in sync:
-            rows["insole clock drift"] = f"{1e6 * sync['drift']:+.1f} ppm"
-        if "confidence" in sync:
-            rows["confidence"] = f"{sync['confidence']:.2f}"
-        if "peak_correlation" in sync:
-            rows["peak correlation"] = _quality_text(sync["peak_correlation"])
-        if "windows_used" in sync:
-            rows["windows used"] = str(sync["windows_used"])
-        out["Clock synchronisation"] = rows
-    rows = {
-        f"{name} warning {k}": str(warning)
-        for name, warnings in (recordings or {}).items()
-        for k, warning in enumerate(warnings, start=1)
-    }
-    if rows:
-        out["Recording warnings"] = rows
-    out["Skipped stages"] = {str(k): str(v) for k, v in (skipped or {}).items()} or {
-        "none": "every stage ran"
-    }
-    return out
+    title: str
+    text: str = ""
+    rows: Sequence[tuple[str, str]] = ()
+    figures: Sequence[tuple[Any, str]] = ()
+    tables: Sequence[tuple[str, pd.DataFrame, str]] = ()
+    thumbnails: Sequence[tuple[Any, str]] = ()
+    thumbnail_caption: str = ""
+    new_page: bool = False
 
 
 def _image(source: Any) -> np.ndarray:
@@ -256,183 +178,54 @@ def _image(source: Any) -> np.ndarray:
     return image
 
 
-def _footer(fig, title: str, page: int, pages: int) -> None:
-    fig.text(0.5, 0.025, f"{title} — page {page} of {pages}", ha="center", va="bottom", size=8)
+def _table_spec(title: str, frame: pd.DataFrame, caption: str) -> layout.TableSpec:
+    numeric = [
+        pd.api.types.is_numeric_dtype(frame[c].dtype) and not pd.api.types.is_bool_dtype(frame[c])
+        for c in frame.columns
+    ]
+    columns = [[format_value(str(c), v) for v in frame[c].tolist()] for c in frame.columns]
+    return layout.TableSpec(
+        [header(str(c)) for c in frame.columns], columns, numeric, title, caption
+    )
 
 
-def _draw_cover(fig, title: str, cover: Mapping[str, Any]) -> None:
+def _thumbnail(source: Any) -> np.ndarray:
+    return _image(source)[::THUMBNAIL_STEP, ::THUMBNAIL_STEP]
+
+
+def _section_blocks(section: Section) -> list[layout.Block]:
+    blocks = [layout.page_break()] if section.new_page else []
+    blocks.append(layout.heading(section.title))
+    if section.text:
+        blocks.append(layout.paragraph(section.text))
+    if section.rows:
+        blocks.append(layout.key_values([(k, quality_text(v)) for k, v in section.rows]))
+    blocks += [layout.figure(_image(src), caption) for src, caption in section.figures]
+    blocks += [layout.table(_table_spec(*t)) for t in section.tables]
+    if section.thumbnails:
+        images = [_thumbnail(src) for src, _ in section.thumbnails]
+        labels = [label for _, label in section.thumbnails]
+        blocks += layout.thumbnails(images, labels, section.thumbnail_caption)
+    return blocks
+
+
+def _cover_blocks(title: str, cover: Mapping[str, Any]) -> list[layout.Block]:
     items = {str(k): v for k, v in cover.items()}
     items.setdefault("software", f"jumplab {__version__}")
-    fig.text(0.5, 0.72, title, ha="center", va="center", size=22, weight="bold", wrap=True)
-    y = 0.6
-    for label, value in items.items():
-        fig.text(0.3, y, f"{label}:", ha="right", va="top", size=12)
-        fig.text(0.32, y, _quality_text(value), ha="left", va="top", size=12)
-        y -= 0.035
-
-
-def _quality_pages(quality: Mapping[str, Any]) -> list:
-    lines: list[tuple[str, str, str]] = []  # (kind, left, right)
-    for section, rows in quality.items():
-        lines.append(("section", str(section), ""))
-        if not rows:
-            lines.append(("row", "nothing to report", ""))
-        for label, value in dict(rows).items():
-            wrapped = textwrap.wrap(_quality_text(value), 50) or [""]
-            lines.append(("row", str(label), wrapped[0]))
-            lines.extend(("row", "", more) for more in wrapped[1:])
-        lines.append(("gap", "", ""))
-    if not lines:
-        lines = [("row", "no data-quality information was recorded", "")]
-    chunks = [
-        lines[i : i + QUALITY_LINES_PER_PAGE] for i in range(0, len(lines), QUALITY_LINES_PER_PAGE)
-    ]
     return [
-        partial(_draw_quality, lines=chunk, head="Data quality" + (" (continued)" if k else ""))
-        for k, chunk in enumerate(chunks)
+        layout.heading(title, pt=18.0),
+        layout.key_values([(k, quality_text(v)) for k, v in items.items()], pt=10.0),
     ]
 
 
-def _draw_quality(fig, lines: list[tuple[str, str, str]], head: str) -> None:
-    fig.text(0.08, 0.94, head, ha="left", va="top", size=16, weight="bold")
-    y = 0.89
-    for kind, left, right in lines:
-        if kind == "section":
-            fig.text(0.08, y, left, ha="left", va="top", size=11, weight="bold")
-        elif kind == "row":
-            fig.text(0.11, y, left, ha="left", va="top", size=9)
-            fig.text(0.5, y, right, ha="left", va="top", size=9)
-        y -= 0.0175
-
-
-def _place_image(fig, image: np.ndarray, caption: str, box: tuple[float, float, float, float]):
-    """Draw ``image`` scaled into ``box`` (left, bottom, width, height in figure fractions)."""
-    left, bottom, width, height = box
-    caption_lines = textwrap.wrap(caption, 100) or [""]
-    caption_h = 0.014 * len(caption_lines) + 0.01
-    img_h_frac = height - caption_h
-    fig_w, fig_h = A4_PORTRAIT_IN
-    aspect = image.shape[0] / image.shape[1]  # height / width
-    w_in = min(width * fig_w, img_h_frac * fig_h / aspect)
-    h_in = w_in * aspect
-    w, h = w_in / fig_w, h_in / fig_h
-    top = bottom + height
-    ax = fig.add_axes((left + (width - w) / 2, top - h, w, h))
-    ax.imshow(image, interpolation="none")
-    ax.set_axis_off()
-    fig.text(0.5, top - h - 0.008, "\n".join(caption_lines), ha="center", va="top", size=8.5)
-
-
-def _figure_pages(figures: Sequence[tuple[Any, str]]) -> list:
-    loaded = [(_image(src), caption) for src, caption in figures]
-    groups: list[list[tuple[np.ndarray, str]]] = []
-    i = 0
-    while i < len(loaded):
-        wide = loaded[i][0].shape[0] / loaded[i][0].shape[1] <= HALF_PAGE_ASPECT
-        nxt_wide = (
-            i + 1 < len(loaded)
-            and loaded[i + 1][0].shape[0] / loaded[i + 1][0].shape[1] <= HALF_PAGE_ASPECT
-        )
-        if wide and nxt_wide:
-            groups.append([loaded[i], loaded[i + 1]])
-            i += 2
-        else:
-            groups.append([loaded[i]])
-            i += 1
-    return [partial(_draw_figures, group=group) for group in groups]
-
-
-def _draw_figures(fig, group: list[tuple[np.ndarray, str]]) -> None:
-    if len(group) == 1:
-        _place_image(fig, *group[0], box=(0.06, 0.07, 0.88, 0.88))
-    else:
-        _place_image(fig, *group[0], box=(0.06, 0.52, 0.88, 0.43))
-        _place_image(fig, *group[1], box=(0.06, 0.07, 0.88, 0.43))
-
-
-def _key_columns(frame: pd.DataFrame) -> list[str]:
-    keys = []
-    for col in frame.columns[:TABLE_KEY_COLUMNS]:
-        dtype = frame[col].dtype
-        if pd.api.types.is_float_dtype(dtype) or pd.api.types.is_bool_dtype(dtype):
-            break
-        keys.append(col)
-    return keys
-
-
-def _column_groups(frame: pd.DataFrame) -> list[list[str]]:
-    cols = list(frame.columns)
-    if len(cols) <= TABLE_COLUMNS_PER_PAGE:
-        return [cols]
-    keys = _key_columns(frame)
-    rest = [c for c in cols if c not in keys]
-    per = TABLE_COLUMNS_PER_PAGE - len(keys)
-    return [keys + rest[i : i + per] for i in range(0, len(rest), per)]
-
-
-def _header(name: str) -> str:
-    """Column header wrapped at underscores into lines of at most 12 characters."""
-    lines: list[str] = []
-    for part in str(name).split("_"):
-        if lines and len(lines[-1]) + 1 + len(part) <= 12:
-            lines[-1] += "_" + part
-        else:
-            lines.append(part)
-    return "\n".join(lines)
-
-
-def _draw_table_blocks(fig, blocks: list[pd.DataFrame], head: str, caption: str) -> None:
-    """Draw column blocks top-down; each takes header + rows + gap lines of the page grid."""
-    fig.text(0.06, 0.95, head, ha="left", va="top", size=14, weight="bold")
-    ax = fig.add_axes((0.06, 0.16, 0.88, 0.76))
-    ax.set_axis_off()
-    line = 1.0 / TABLE_PAGE_LINES
-    top = 1.0
-    for block in blocks:
-        if len(block) == 0:
-            ax.text(0.5, top - line, "(no rows)", ha="center", va="top", size=10)
-            top -= 3 * line
-            continue
-        cells = [
-            [format_value(c, v) for c, v in zip(block.columns, row, strict=True)]
-            for row in block.itertuples(index=False, name=None)
-        ]
-        height = (len(block) + 2) * line
-        table = ax.table(
-            cellText=cells,
-            colLabels=[_header(c) for c in block.columns],
-            cellLoc="center",
-            bbox=(0.0, top - height, len(block.columns) / TABLE_COLUMNS_PER_PAGE, height),
-        )
-        table.auto_set_font_size(False)
-        table.set_fontsize(7)
-        for (row, _col), cell in table.get_celld().items():
-            cell.set_height(2 * line if row == 0 else line)
-        top -= height + line
-    fig.text(0.06, 0.13, "\n".join(textwrap.wrap(caption, 105)), ha="left", va="top", size=8.5)
-
-
-def _table_pages(tables: Sequence[tuple[str, pd.DataFrame, str]]) -> list:
-    pages = []
-    for title, frame, caption in tables:
-        groups = _column_groups(frame)
-        row_starts = range(0, max(len(frame), 1), TABLE_ROWS_PER_PAGE)
-        # pack the blocks (row range x column group) onto pages in reading order
-        packed: list[list[pd.DataFrame]] = []
-        used = TABLE_PAGE_LINES
-        for r0 in row_starts:
-            for cols in groups:
-                block = frame.iloc[r0 : r0 + TABLE_ROWS_PER_PAGE][cols]
-                lines = max(len(block), 1) + 3
-                if used + lines > TABLE_PAGE_LINES:
-                    packed.append([])
-                    used = 0
-                packed[-1].append(block)
-                used += lines
-        for k, blocks in enumerate(packed):
-            head = title if len(packed) == 1 else f"{title} (part {k + 1} of {len(packed)})"
-            pages.append(partial(_draw_table_blocks, blocks=blocks, head=head, caption=caption))
-    return pages
+def _quality_blocks(quality: Mapping[str, Any]) -> list[layout.Block]:
+    blocks = [layout.page_break(), layout.heading("Data quality")]
+    for name, rows in quality.items():
+        pairs = [(str(k), quality_text(v)) for k, v in dict(rows).items()]
+        blocks.append(layout.key_values(pairs or [("nothing to report", "")], head=str(name)))
+    if not quality:
+        blocks.append(layout.paragraph("No data-quality information was recorded."))
+    return blocks
 
 
 def build_report(
@@ -441,8 +234,8 @@ def build_report(
     title: str,
     cover: Mapping[str, Any],
     quality: Mapping[str, Mapping[str, Any]],
-    figures: Sequence[tuple[Any, str]] = (),
-    tables: Sequence[tuple[str, pd.DataFrame, str]] = (),
+    summary: Section | None = None,
+    sections: Sequence[Section] = (),
 ) -> Path:
     """Write the PDF report to ``path`` (atomically) and return it.
 
@@ -451,29 +244,29 @@ def build_report(
     path
         Output ``.pdf`` file.
     title
-        Report title, on the cover and in every page footer.
+        Report title, on the summary page and in every page footer.
     cover
-        Cover items in display order, e.g. ``{"study": ..., "subject": "S1", "session": ...,
-        "date": "2026-05-04"}``; ``software`` (``jumplab <version>``) is added unless given.
+        Items at the top of the summary page in display order, e.g. ``{"study": ...,
+        "subject": "S1", "session": ..., "recorded": "2026-05-04"}``; ``software``
+        (``jumplab <version>``) is added unless given.
     quality
         Data-quality sections, each a mapping of row label to value, e.g.
-        ``{"Kinect": {"frames without body": "12 (0.4 %)"}, "Sync": {"offset (s)": 0.112,
-        "confidence": 0.93}, "Skipped stages": {"torque": "no insole file"}}``.
-    figures
-        ``(png_path_or_matplotlib_Figure, caption)`` pairs, shown in order.
-    tables
-        ``(title, DataFrame, caption)`` triples; numbers rounded by unit (:func:`format_value`).
+        ``{"Kinect": {"frames without body": "12 (0.4 %)"}, "Skipped stages": {...}}``.
+    summary
+        The rest of the summary page (its ``title`` is the heading under the cover items).
+    sections
+        The analyses, in order (:class:`Section`).
     """
     import matplotlib
     from matplotlib.backends.backend_pdf import PdfPages
     from matplotlib.figure import Figure
 
-    pages = [
-        partial(_draw_cover, title=title, cover=cover),
-        *_quality_pages(quality),
-        *_figure_pages(figures),
-        *_table_pages(tables),
-    ]
+    blocks = _cover_blocks(title, cover)
+    if summary is not None:
+        blocks += _section_blocks(Section(**{**summary.__dict__, "new_page": False}))
+    blocks += _quality_blocks(quality)
+    for section in sections:
+        blocks += _section_blocks(section)
     metadata = {
         "Title": title,
         "Creator": f"jumplab {__version__}",
@@ -485,10 +278,14 @@ def build_report(
     with matplotlib.rc_context():
         matplotlib.rcdefaults()
         matplotlib.rcParams.update({"pdf.fonttype": 42, "font.family": "DejaVu Sans"})
+        pages = layout.paginate(blocks)
         with atomic_open(path, "wb") as fh, PdfPages(fh, metadata=metadata) as pdf:
-            for number, draw in enumerate(pages, start=1):
-                fig = Figure(figsize=A4_PORTRAIT_IN)
-                draw(fig)
-                _footer(fig, title, number, len(pages))
+            for number, placed in enumerate(pages, start=1):
+                fig = Figure(figsize=layout.A4_PORTRAIT_IN)
+                for block, top_in in placed:
+                    block.draw(fig, top_in)
+                fig.text(
+                    0.5, 0.025, f"{title} — page {number} of {len(pages)}", ha="center", size=8
+                )
                 pdf.savefig(fig)
     return path

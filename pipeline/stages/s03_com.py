@@ -76,7 +76,7 @@ def run(inputs: dict, params: dict, out: Path) -> ComResult:
                 "com_x_m": xyz[:, 0],
                 "com_y_m": xyz[:, 1],
                 "com_z_m": xyz[:, 2],
-                "gap": com["gap"].astype(int),
+                "in_gap": com["gap"].astype(int),
             }
         ),
     )

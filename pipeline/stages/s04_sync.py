@@ -72,7 +72,10 @@ def run(inputs: dict, params: dict, out: Path) -> SyncResult:
     ]
     if not clock.reliable:
         warnings.append(
-            f"clock sync confidence {clock.confidence:.2f} is below {RELIABLE_CONFIDENCE}: "
-            "event times may be off; clock_offset_s in session.json sets the offset by hand"
+            f"clock sync confidence {clock.confidence:.2f} (below {RELIABLE_CONFIDENCE}): the "
+            f"force matches the CoM acceleration with correlation {clock.peak_correlation:.2f} "
+            f"at the offset used but also {clock.second_correlation:.2f} at another lag, as "
+            "evenly spaced jumps do; compare the force with the CoM in the QC sheets (CoM check) "
+            "and set clock_offset_s in session.json if they disagree"
         )
     return SyncResult(clock, add_warnings(insoles, [w for w in warnings if w]))

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.engine.declare import Param
-from pipeline.stages.common import figure_paths
+from pipeline.stages.common import Figure, figure_paths, save_figure
 
 TITLE = "Session report"
 NEEDS = ("ingest",)
@@ -23,12 +23,39 @@ SHEET_CAPTION = (
 )
 
 
+TRACES_CAPTION = (
+    "Top: total normal force of both insoles (N) on the Kinect clock, with each detected jump's "
+    "take-off (▼) and touchdown (▲) at the flight's noise floor. Bottom: whole-body CoM height "
+    "y and forward position x (m, lab frame); red lines at the touchdowns."
+)
+LANDING_COLUMNS = (
+    "jump", "type", "touchdown_s", "x0_m", "vx0_mps", "vy0_mps", "peak_landing_force_N",
+    "observed_stable", "label_source", "com_grf_rmse_m",
+)  # fmt: skip
+LANDINGS_CAPTION = (
+    "Touchdown state per landing (CoM-ankle offset x0, CoM velocity vx0, vy0; "
+    "docs/model.md §6), the observed stability label and where it came from, and the RMS "
+    "difference between the Kinect CoM and the force-integrated CoM over the first second."
+)
+TORQUE_COLUMNS = (
+    "jump", "leg", "phase", "peak_knee_extensor_Nm", "peak_knee_extensor_time_s",
+    "peak_ankle_plantarflexor_Nm", "peak_ankle_plantarflexor_time_s", "knee_impulse_Nms",
+    "ankle_impulse_Nms",
+)  # fmt: skip
+TORQUE_CAPTION = (
+    "Absorption-phase peak extensor moments per landing and leg (left, right, and both legs "
+    "summed), with the time of each peak since touchdown and the moment impulses; all columns "
+    "in torques.csv."
+)
+
+
 @dataclass(frozen=True)
 class SessionReportResult:
-    """File names (in this stage's folder) of the PDF and of the QC sheets."""
+    """File names (in this stage's folder) of the PDF and of the QC sheets, and the figures."""
 
     pdf: str
     sheets: tuple[str, ...]
+    figures: tuple[Figure, ...] = ()
 
 
 RESULT = SessionReportResult
@@ -36,8 +63,10 @@ RESULT = SessionReportResult
 
 def run(inputs: dict, params: dict, out: Path) -> SessionReportResult:
     from pipeline import __version__
+    from pipeline.figures import session_traces
     from pipeline.qc import lab_forces, qc_landings
-    from pipeline.report.pdf import build_report, quality_sections
+    from pipeline.report.pdf import Section, build_report
+    from pipeline.report.quality import quality_sections
 
     session = inputs["ingest"].session
     com = inputs["com"].series if "com" in inputs else None
@@ -58,6 +87,7 @@ def run(inputs: dict, params: dict, out: Path) -> SessionReportResult:
             video=params["qc_video"],
         )
     events = inputs.get("events")
+    insoles = sync.insoles if sync is not None else None
     quality = quality_sections(
         jump_detection=(
             {"jumps": events.jumps, "rejected": events.rejected, "body_weight": events.body_weight}
@@ -72,41 +102,70 @@ def run(inputs: dict, params: dict, out: Path) -> SessionReportResult:
         recordings={
             name: ts.info.get("warnings", [])
             for name, ts in (
-                ("insoles", sync.insoles if sync is not None else session.insoles),
+                ("insoles", insoles if insoles is not None else session.insoles),
                 ("treadmill", session.treadmill),
             )
             if ts is not None
         },
     )
-    tables = []
-    if landings is not None and len(landings.table):
-        cols = ["jump", "type", "touchdown_s", "x0_m", "vx0_mps", "vy0_mps", "observed_stable"]
-        tables.append(("Landings", landings.table[cols], "Touchdown state and observed label."))
+    sections = []
     figures = []
+    if events is not None or com is not None:
+        traces = session_traces(insoles, com, events.jumps if events else [])
+        figures.append(save_figure(traces, out, "session_traces.png", TRACES_CAPTION))
+        sections.append(Section("Force, events and CoM", figures=figure_paths(figures, out)))
+    if landings is not None and len(landings.table):
+        table = landings.table[[c for c in LANDING_COLUMNS if c in landings.table.columns]]
+        sections.append(Section("Landings", tables=[("Landings", table, LANDINGS_CAPTION)]))
     if "torque" in inputs:
         torque = inputs["torque"]
-        tables.append(("Torque peaks", torque.table, "Peak extensor moments per landing and leg."))
-        figures = figure_paths(torque.figures, inputs["folders"]["torque"])
-    if sheets:  # listed, not embedded: a PDF of dozens of full-page images is slow and heavy
-        import pandas as pd
-
-        pngs = [p.name for p in sheets if p.suffix == ".png"]
-        listing = pd.DataFrame({"jump": landings.table["jump"], "file": pngs})
-        tables.append(("QC contact sheets", listing, f"In qc/ beside this report. {SHEET_CAPTION}"))
+        table = torque.table[[c for c in TORQUE_COLUMNS if c in torque.table.columns]]
+        sections.append(
+            Section(
+                "Joint moments",
+                figures=figure_paths(torque.figures, inputs["folders"]["torque"]),
+                tables=[("Torque peaks", table, TORQUE_CAPTION)],
+            )
+        )
+    pngs = [p for p in sheets if p.suffix == ".png"]
+    if pngs:
+        sections.append(
+            Section(
+                "QC contact sheets",
+                thumbnails=[(p, f"jump {p.stem.split('_')[-1].lstrip('0')}") for p in pngs],
+                thumbnail_caption=f"{SHEET_CAPTION} Full size in qc/ beside this report.",
+            )
+        )
+    n_landings = 0 if landings is None else len(landings.table)
+    summary = {
+        "jumps found": str(len(events.jumps)) if events else "– (no events stage)",
+        "landings analysed": str(n_landings),
+    }
+    if n_landings:
+        observed = landings.table["observed_stable"]
+        summary["observed stable / unstable"] = f"{int((observed == 1).sum())} / " + str(
+            int((observed == 0).sum())
+        )
+    if sync is not None:
+        summary["insole clock offset"] = f"{sync.clock.offset_s:+.4f} s ({sync.clock.method})"
+    skipped = inputs.get("skipped") or {}
+    summary["stages skipped"] = "; ".join(f"{k}: {v}" for k, v in skipped.items()) or "none"
+    cover = {
+        "subject": session.subject.id,
+        "session": session.id,
+        "condition": session.manifest.get("condition", "none"),
+        "recorded": session.manifest.get("date", "not given in session.json"),
+        "software": f"jumplab {__version__}",
+        "source": str(session.root),
+    }
+    if params["date_on_cover"]:
+        cover["report date"] = datetime.date.today().isoformat()
     pdf = build_report(
         out / "report.pdf",
         title=f"jumplab session report: {session.subject.id} / {session.id}",
-        cover={
-            "subject": session.subject.id,
-            "session": session.id,
-            "condition": session.manifest.get("condition", "none"),
-            "recorded": session.manifest.get("date", "unknown"),
-            "software": f"jumplab {__version__}",
-            "source": str(session.root),
-            "report date": datetime.date.today().isoformat() if params["date_on_cover"] else "-",
-        },
+        cover=cover,
+        summary=Section("Summary", rows=tuple(summary.items())),
         quality=quality,
-        figures=figures,
-        tables=tables,
+        sections=sections,
     )
-    return SessionReportResult(pdf.name, tuple(p.name for p in sheets))
+    return SessionReportResult(pdf.name, tuple(p.name for p in sheets), tuple(figures))

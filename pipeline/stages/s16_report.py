@@ -1,4 +1,5 @@
-"""The study's PDF: cover, per-session data quality, every study figure and table."""
+"""The study's PDF: a summary page, per-session data quality, then one section per study stage
+with its figures and the tables of :data:`TABLES`."""
 
 from __future__ import annotations
 
@@ -9,8 +10,17 @@ from pipeline.stages.common import figure_paths
 
 TITLE = "Study report"
 WANTS = ("stiffness", "clusters", "domain", "classify", "control", "torques")
-TABLES = (  # (stage, result attribute, title, caption)
-    ("stiffness", "table", "Table 1: leg stiffness", "k1 (N/m), k2 (N·m/rad), R²."),
+TABLES = (  # (stage, result attribute, title, caption); shown in that stage's section
+    (
+        "stiffness",
+        "table",
+        "Table 1: leg stiffness",
+        "Axial bone stiffness k1 and knee torsional stiffness k2 per subject and phase, with "
+        "their 95 % bootstrap intervals over jumps (docs/model.md §2). R² is of the fit on 1/k: "
+        "it is low in the concentric phase, where the leg angle varies little and 1/k hardly "
+        "changes over the samples, so there is little variance to explain; the interval, not "
+        "R², says how well k1 and k2 are determined.",
+    ),
     ("classify", "metrics", "Classification", "Predicted vs observed labels."),
     ("control", "settling", "Settling time", "Mean |vx| below 0.05 m/s, per condition."),
     (
@@ -49,21 +59,26 @@ RESULT = StudyReportResult
 
 def run(inputs: dict, params: dict, out: Path) -> StudyReportResult:
     from pipeline import __version__
-    from pipeline.report.pdf import build_report
+    from pipeline.report.pdf import Section, build_report
+    from pipeline.stages import STAGES
 
     study = inputs["study"]
     quality = {u.unit: _session_quality(u) for u in inputs["sessions"]}
     for name, reason in (inputs.get("skipped") or {}).items():
         quality.setdefault("study stages", {})[f"{name} skipped"] = reason
-    tables = [
-        (title, getattr(inputs[stage], attribute), caption)
-        for stage, attribute, title, caption in TABLES
-        if stage in inputs
-    ]
-    figures = []
+    titles = {s.name: s.title for s in STAGES}
+    sections = []
     for stage in WANTS:
-        if stage in inputs and hasattr(inputs[stage], "figures"):
-            figures += figure_paths(inputs[stage].figures, inputs["folders"][stage])
+        if stage not in inputs:
+            continue
+        figures = figure_paths(getattr(inputs[stage], "figures", ()), inputs["folders"][stage])
+        tables = [
+            (title, getattr(inputs[stage], attribute), caption)
+            for name, attribute, title, caption in TABLES
+            if name == stage
+        ]
+        if figures or tables:
+            sections.append(Section(titles[stage], figures=figures, tables=tables, new_page=True))
     pdf = build_report(
         out / "study_report.pdf",
         title=f"jumplab study report: {study.name}",
@@ -74,11 +89,115 @@ def run(inputs: dict, params: dict, out: Path) -> StudyReportResult:
             "software": f"jumplab {__version__}",
             "source": str(study.path),
         },
+        summary=summary_section(inputs),
         quality=quality,
-        figures=figures,
-        tables=tables,
+        sections=sections,
     )
     return StudyReportResult(pdf.name)
+
+
+def summary_section(inputs: dict):
+    """The summary page: jumps kept and left out (and why), Table 1 beside the paper's,
+    classification accuracy with its Wilson interval, control effects with their intervals."""
+    from collections import Counter
+
+    import pandas as pd
+
+    from pipeline.model.params import table1_subjects
+    from pipeline.report.pdf import Section
+    from pipeline.stats import wilson_interval
+
+    rows: list[tuple[str, str]] = []
+    units = inputs["sessions"]
+    jumps = sum(len(u.result("events").jumps) for u in units if u.result("events"))
+    landings = sum(len(u.result("landings").landings.table) for u in units if u.result("landings"))
+    reasons = Counter(
+        r.reason.split(" (")[0]
+        for u in units
+        if u.result("events")
+        for r in u.result("events").rejected
+    )
+    rows.append(("sessions processed", str(len(units))))
+    rows.append(("jumps found / landings", f"{jumps} / {landings}"))
+    rows.append(
+        (
+            "flights not counted as jumps",
+            (f"{sum(reasons.values())}: " + "; ".join(f"{n} {r}" for r, n in reasons.most_common()))
+            if reasons
+            else "none",
+        )
+    )
+    if "torques" in inputs:
+        excl = inputs["torques"].exclusions
+        left_out = excl[excl["reason"] != "compared"]
+        text = "; ".join(
+            f"{n} {c}: {r}"
+            for c, r, n in left_out[["condition", "reason", "n_landings"]].itertuples(index=False)
+        )
+        rows.append(("left out of the torque comparison", text or "none"))
+    if "classify" in inputs:
+        m = inputs["classify"].metrics
+        overall = m[m["scope"] == "overall"]
+        if len(overall):
+            r = overall.iloc[0]
+            n, hits = int(r["n"]), int(r["tp"] + r["tn"])
+            low, high = wilson_interval(hits, n)
+            rows.append(
+                (
+                    "classification accuracy",
+                    f"{100 * hits / n:.1f} % of {n} landings (95 % Wilson interval "
+                    f"{100 * low:.1f}–{100 * high:.1f} %; the paper reports 90 %)",
+                )
+            )
+    tables = []
+    if "stiffness" in inputs:
+        mine = inputs["stiffness"].table[["subject", "phase", "k1_N_per_m", "k2_Nm_per_rad"]]
+        tables.append(
+            (
+                "Table 1, this study",
+                mine,
+                "Fitted per subject and phase; intervals in the stiffness section.",
+            )
+        )
+        paper = pd.DataFrame(
+            [
+                {
+                    "subject": f"paper {s['id']}",
+                    "phase": phase,
+                    "k1_N_per_m": s[f"k1_{short}_N_per_m"],
+                    "k2_Nm_per_rad": s[f"k2_{short}_Nm_per_rad"],
+                }
+                for s in table1_subjects()
+                for phase, short in (("eccentric", "ecc"), ("concentric", "con"))
+            ]
+        )
+        tables.append(
+            (
+                "Table 1 of the paper",
+                paper,
+                "Qian, Yang & Zhu (2023) Table 1; k2 read as N·m/rad (docs/model.md §2).",
+            )
+        )
+    if "torques" in inputs:
+        cols = [
+            "joint",
+            "controller",
+            "effect_pct",
+            "ci_low_pct",
+            "ci_high_pct",
+            "p_value",
+            "n_landings",
+        ]
+        comparison = inputs["torques"].comparison
+        tables.append(
+            (
+                "Control effects on peak moments",
+                comparison[[c for c in cols if c in comparison.columns]],
+                "Effect of each law on the absorption-phase peak moment against no control, % of "
+                "the uncontrolled peak, with its 95 % interval (mixed model; details in its section).",
+            )
+        )
+    return Section("Summary", rows=tuple(rows), tables=tuple(tables))
 
 
 def _session_quality(u) -> dict[str, str]:
@@ -91,7 +210,9 @@ def _session_quality(u) -> dict[str, str]:
     align = u.result("align")
     if align is not None:
         f = align.frame
-        row["frame"] = f"{f.method}, residual tilt {f.tilt_residual_deg:.2f} deg"
+        row["frame"] = (
+            f"{f.method}; standing tilt {f.tilt_residual_deg:.2f}° (posture, not a frame error)"
+        )
     com = u.result("com")
     if com is not None and com.series.info.get("quality"):
         q = com.series.info["quality"]

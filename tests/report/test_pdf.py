@@ -11,7 +11,7 @@ import pytest
 
 from pipeline import __version__
 from pipeline.io.atomic import save_figure
-from pipeline.report.pdf import build_report, format_value
+from pipeline.report.pdf import Section, build_report, format_value, header
 
 
 def _figure(width_in: float, height_in: float, label: str):
@@ -28,28 +28,33 @@ def _figure(width_in: float, height_in: float, label: str):
 def _inputs(tmp_path):
     tall_png = save_figure(tmp_path / "tall.png", _figure(5.0, 7.0, "tall"))
     wide = _figure(8.0, 4.0, "wide")
-    figures = [
-        (wide, "Figure A: CoM trajectories of cluster 1."),  # wide + wide share page 3
-        (wide, "Figure B: stable domain without control."),
-        (tall_png, "Figure C: stiffness fit."),  # tall: page 4
-        (wide, "Figure D: joint torques."),  # wide but no wide follows: page 5
-    ]
     rng = np.random.default_rng(3)
     landings = pd.DataFrame(
         {
-            "subject": ["S1"] * 40,
-            "jump": np.arange(1, 41),
-            **{f"q{i}_m": rng.normal(0.0, 0.1, 40) for i in range(8)},
+            "subject": ["S1"] * 90,
+            "jump": np.arange(1, 91),
+            "leg": ["left", "right", "both"] * 30,
+            **{f"q{i}_m": rng.normal(0.0, 0.1, 90) for i in range(10)},
+            "k2_ci_low_Nm_per_rad": rng.normal(4000.0, 10.0, 90),
         }
     )
     landings.loc[0, "q0_m"] = 0.12345
     small = pd.DataFrame({"phase": ["eccentric", "concentric"], "k1_N_per_m": [25432.6, 30010.2]})
-    tables = [
-        # 40 rows, 10 columns, keys subject + jump: blocks of 32 and 8 rows, column groups
-        # q0-q6 and q7 (9 columns a block); 32-row blocks fill a page (35 lines), the two
-        # 8-row blocks (11 lines each) share one: pages 6-8
-        ("Landings", landings, "Table 1: landing conditions."),
-        ("Stiffness", small, "Table 2: stiffness per phase."),  # page 9
+    sections = [
+        Section(
+            "Landings",
+            figures=[(wide, "Figure A: CoM trajectories of cluster 1.")],
+            tables=[("Landing conditions", landings, "Table 1: landing conditions.")],
+        ),
+        Section(
+            "Stiffness",
+            figures=[(tall_png, "Figure C: stiffness fit.")],
+            tables=[("Stiffness", small, "Table 2: stiffness per phase.")],
+            new_page=True,
+        ),
+        Section(
+            "QC", thumbnails=[(tall_png, "jump 1"), (tall_png, "jump 2")], thumbnail_caption="QC."
+        ),
     ]
     quality = {
         "Kinect": {"frames without body": "12 (0.4 %)", "frame tilt (deg)": 1.23456},
@@ -57,7 +62,14 @@ def _inputs(tmp_path):
         "Skipped stages": {"torque": "no insole file"},
     }
     cover = {"study": "demo study", "subject": "S1", "session": "forward_buffer", "date": "2026"}
-    return dict(title="Session S1", cover=cover, quality=quality, figures=figures, tables=tables)
+    summary = Section("Summary", rows=[("jumps found", "12")], tables=[("Small", small, "cap S")])
+    return dict(
+        title="Session S1",
+        cover=cover,
+        quality=quality,
+        summary=summary,
+        sections=sections,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -69,32 +81,40 @@ def built(tmp_path_factory):
     return tmp, first, second
 
 
-def test_page_plan_and_every_page_has_its_content(built):
-    _, path, _ = built
+def _pages(path):
     reader = pypdf.PdfReader(path)
     texts = [page.extract_text() for page in reader.pages]
-    assert len(texts) == 9
+    drawn = [len(re.findall(rb"/I\d+\s+Do", p.get_contents().get_data())) for p in reader.pages]
+    return texts, drawn
+
+
+def test_page_plan_summary_first_and_captions_with_their_figures(built):
+    _, path, _ = built
+    texts, drawn = _pages(path)
+    n = len(texts)
     for i, text in enumerate(texts, start=1):
-        assert f"Session S1 — page {i} of 9" in text
-    assert "demo study" in texts[0] and "forward_buffer" in texts[0]
-    assert f"jumplab {__version__}" in texts[0]
+        assert f"Session S1 — page {i} of {n}" in text
+    # page 1: the summary page, nothing else (no image, no data quality)
+    assert "demo study" in texts[0] and "forward_buffer" in texts[0] and "Summary" in texts[0]
+    assert f"jumplab {__version__}" in texts[0] and "jumps found" in texts[0]
+    assert "cap S" in texts[0] and "Data quality" not in texts[0] and drawn[0] == 0
     assert "Data quality" in texts[1] and "no insole file" in texts[1] and "1.235" in texts[1]
-    assert "Figure A" in texts[2] and "Figure B" in texts[2]
-    assert "Figure C" in texts[3] and "Figure D" in texts[4]
-    # images drawn on each page (matplotlib shares one resource dict across pages)
-    drawn = [re.findall(rb"/I\d+\s+Do", page.get_contents().get_data()) for page in reader.pages]
-    assert [len(d) for d in drawn] == [0, 0, 2, 1, 1, 0, 0, 0, 0]
-    for i in range(5, 8):
-        assert f"Landings (part {i - 4} of 3)" in texts[i] and "landing conditions" in texts[i]
-        assert "subject" in texts[i] and "jump" in texts[i]
-    assert "q6_m" in texts[5] and "q7_m" not in texts[5]
-    assert "q7_m" in texts[6] and "q0_m" not in texts[6]
-    assert "q0_m" in texts[7] and "q7_m" in texts[7]
-    assert "0.123" in texts[5] and "0.12345" not in texts[5]
-    tokens = [t.split() for t in texts]
-    assert "32" in tokens[5] and "33" not in tokens[5]
-    assert "33" in tokens[7] and "40" in tokens[7] and "32" not in tokens[7]
-    assert "Stiffness" in texts[8] and "25433" in texts[8] and "concentric" in texts[8]
+    # every caption is on the page of its image, and the images are where their sections are
+    for caption in ("Figure A", "Figure C", "QC. Tiles"):
+        (page,) = [i for i, t in enumerate(texts) if caption in t]
+        assert drawn[page] >= 1, caption
+    assert sum(drawn) == 3  # two figures and one tiled picture of both thumbnails
+    # the long table is split between rows only: every part has every column and its header
+    parts = [t for t in texts if "Landing conditions" in t]
+    assert len(parts) >= 2 and "(continued)" in parts[1] and "landing conditions." in parts[0]
+    for part in parts:
+        assert "q9 (m)" in part and "leg" in part and "k2 CI low" in part and "(N·m/rad)" in part
+        assert "q0_m" not in part  # human headers, not snake_case names
+    assert "0.123" in parts[0] and "0.12345" not in parts[0]
+    table_rows = " ".join(parts).split()
+    assert table_rows.count("both") == 30  # every row once, none lost at the page breaks
+    (stiff,) = [t for t in texts if "stiffness per phase." in t]
+    assert "25433" in stiff and "concentric" in stiff
 
 
 def test_output_is_byte_stable_and_has_no_creation_date(built):
@@ -108,12 +128,11 @@ def test_output_is_byte_stable_and_has_no_creation_date(built):
 
 def test_long_quality_section_continues_on_more_pages(tmp_path):
     rows = {f"check {i}": i * 0.5 for i in range(100)}
-    # 1 heading + 100 rows + 1 gap line = 102 lines at 46 a page -> 3 quality pages
     path = build_report(tmp_path / "q.pdf", title="Q", cover={}, quality={"Many": rows})
-    reader = pypdf.PdfReader(path)
-    assert len(reader.pages) == 4
-    assert "check 99" in reader.pages[3].extract_text()
-    assert "Data quality (continued)" in reader.pages[2].extract_text()
+    texts = [page.extract_text() for page in pypdf.PdfReader(path).pages]
+    assert len(texts) == 3  # summary page + 100 rows over 2 pages
+    assert "check 99" in texts[2] and "check 0" in texts[1] and "check 99" not in texts[1]
+    assert "Many (continued)" in texts[2]
 
 
 def test_missing_figure_file_is_a_clear_error(tmp_path):
@@ -125,9 +144,25 @@ def test_missing_figure_file_is_a_clear_error(tmp_path):
             title="X",
             cover={},
             quality={},
-            figures=[(tmp_path / "nope.png", "c")],
+            sections=[Section("S", figures=[(tmp_path / "nope.png", "c")])],
         )
     assert not (tmp_path / "x.pdf").exists()
+
+
+@pytest.mark.parametrize(
+    ("column", "lines"),
+    [
+        ("k2_ci_low_Nm_per_rad", ["k2 CI low", "(N·m/rad)"]),
+        ("touchdown_s", ["touchdown", "(s)"]),
+        ("r2", ["R²"]),
+        ("vx0_mps", ["vx0 (m/s)"]),
+        ("observed_stable", ["observed", "stable"]),
+        ("effect_pct", ["effect (%)"]),
+        ("s", ["s"]),
+    ],
+)
+def test_headers_are_words_with_units(column, lines):
+    assert header(column) == lines
 
 
 @pytest.mark.parametrize(
@@ -162,7 +197,7 @@ def test_long_text_cells_are_shortened():
 
 def test_quality_sections_from_stage_summaries(tmp_path):
     from pipeline.events import RejectedFlight
-    from pipeline.report.pdf import quality_sections
+    from pipeline.report.quality import quality_sections
 
     sections = quality_sections(
         kinect={
@@ -175,7 +210,7 @@ def test_quality_sections_from_stage_summaries(tmp_path):
         },
         com={"missing_share": 0.004, "low_confidence_share": 0.25, "longest_gap_s": 0.1},
         lab_frame={"method": "imu", "tilt_residual_deg": 1.234, "foot_height_m": 0.052},
-        sync={"offset_s": 0.1123, "drift": 3.1e-5, "confidence": 0.93, "method": "ncc"},
+        sync={"offset_s": 0.1123, "drift": 0.0, "confidence": 0.93, "method": "ncc"},
         skipped={"torque": "no insole file"},
         jump_detection={
             "jumps": [None] * 19,
@@ -193,22 +228,39 @@ def test_quality_sections_from_stage_summaries(tmp_path):
     assert sections["Kinect body tracking"]["warning 1"] == "two bodies in frames 10-20"
     assert sections["Skeleton and CoM"]["low-confidence joints"] == "25.0 %"
     assert sections["Skeleton and CoM"]["longest gap"] == "0.100 s"
-    assert sections["Lab frame"]["frame tilt residual"] == "1.23°"
+    assert sections["Lab frame"]["standing tilt"].startswith("1.23° between the lab's up")
     assert sections["Lab frame"]["foot height above the floor"] == "52 mm"
-    assert sections["Clock synchronisation"]["insole clock offset"] == "+0.112 s"
-    assert sections["Clock synchronisation"]["insole clock drift"] == "+31.0 ppm"
+    clock = sections["Clock synchronisation"]
+    assert clock["insole clock offset"] == "+0.1123 s"
+    assert clock["insole clock drift"].startswith("not estimated")  # no windows_used given
     assert sections["Skipped stages"] == {"torque": "no insole file"}
     assert quality_sections() == {"Skipped stages": {"none": "every stage ran"}}
     path = build_report(tmp_path / "q.pdf", title="Q", cover={}, quality=sections)
     text = pypdf.PdfReader(path).pages[1].extract_text()
-    assert "Clock synchronisation" in text and "+31.0 ppm" in text
+    assert "Clock synchronisation" in text and "not estimated" in text
 
 
-def test_empty_table_gets_a_page_saying_so(tmp_path):
+def test_sync_rows_say_what_was_estimated():
+    from pipeline.report.quality import sync_rows
+
+    measured = sync_rows({"drift": 1.7e-5, "windows_used": 5, "method": "xcorr+drift"})
+    assert measured["insole clock drift"] == "+17.0 ppm from 5 windows"
+    ambiguous = sync_rows(
+        {"confidence": 0.04, "peak_correlation": 0.91, "second_correlation": 0.87}
+    )
+    assert ambiguous["confidence"].startswith("0.04 (correlation 0.91 at the offset, 0.87")
+    assert "not of the offset's error" in ambiguous["confidence"]
+
+
+def test_empty_table_says_so(tmp_path):
     empty = pd.DataFrame({"subject": pd.Series([], dtype=str), "x0_m": pd.Series([], dtype=float)})
     path = build_report(
-        tmp_path / "e.pdf", title="E", cover={}, quality={}, tables=[("Nothing", empty, "cap")]
+        tmp_path / "e.pdf",
+        title="E",
+        cover={},
+        quality={},
+        sections=[Section("S", tables=[("Nothing", empty, "cap")])],
     )
     reader = pypdf.PdfReader(path)
-    assert len(reader.pages) == 3
-    assert "(no rows)" in reader.pages[2].extract_text()
+    assert len(reader.pages) == 2  # summary page; data quality, then the section, on page 2
+    assert "(no rows)" in reader.pages[1].extract_text()

@@ -67,8 +67,8 @@ def test_schema_document_is_valid(path):
 
 def test_columns_named_in_the_interfaces_are_required():
     required = {
-        "stiffness": "subject phase k1_N_per_m k2_Nm_per_rad r2 n_samples n_jumps k1_ci_low "
-        "k1_ci_high k2_ci_low k2_ci_high",
+        "stiffness": "subject phase k1_N_per_m k2_Nm_per_rad r2 n_samples n_jumps k1_ci_low_N_per_m "
+        "k1_ci_high_N_per_m k2_ci_low_Nm_per_rad k2_ci_high_Nm_per_rad",
         "classification": "subject condition n accuracy balanced_accuracy tp fp tn fn",
         "domain": "x0_m vx0_mps stable",
         "boundaries": "controller vx0_mps lower_x0_m upper_x0_m",

@@ -48,7 +48,11 @@ def test_k1_k2_recovered_within_10_percent(tmp_path, table1_subject):
             truth = getattr(gen.subject, f"{name}_{short}_{unit}")
             error = row[f"{name}_{unit}"] / truth - 1
             assert abs(error) < TOLERANCE, (row["phase"], name, error)
-            assert row[f"{name}_ci_low"] <= row[f"{name}_{unit}"] <= row[f"{name}_ci_high"]
+            assert (
+                row[f"{name}_ci_low_{unit}"]
+                <= row[f"{name}_{unit}"]
+                <= row[f"{name}_ci_high_{unit}"]
+            )
         assert 0.0 <= row["r2"] <= 1.0
         assert row["n_jumps"] == N_JUMPS
     # the descent is a spring's: its 1/k is a straight line in sin²/cos² (docs/model.md §2)
