@@ -6,6 +6,11 @@ from pathlib import Path
 
 import click
 
+FORMAT_WORDS = {
+    "azure-kinect-json": "Azure Kinect body tracking",
+    "treadmill-csv": "treadmill belt log",
+    "mcap": "MCAP without insole channels",
+}
 # column -> format in the table (times to the ms, forces to the N, heights to the mm)
 COLUMNS = {
     "takeoff_s": "{:.3f}",
@@ -21,7 +26,7 @@ COLUMNS = {
 
 
 @click.command("events")
-@click.argument("insole_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("insole_file", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
 @click.option(
     "--body-weight-N",
@@ -31,8 +36,9 @@ COLUMNS = {
     help="Body weight (N); from the stillest second of quiet standing when omitted.",
 )
 def events(insole_file: Path, as_json: bool, body_weight_N: float | None) -> None:
-    """List the jumps in INSOLE_FILE (Moticon .txt, or an MCAP with insoles), file's own time.
+    """List the jumps in an insole recording, in the file's own time.
 
+    INSOLE_FILE is a Moticon .txt export or an MCAP recording with insoles.
     A flight is found below the force's unloaded baseline + max(20 N, 5 % body weight); its
     take-off and touchdown are where the force leaves and meets the flight's own noise floor,
     between samples. Only whole jumps are listed; the rest are "not counted", with the reason.
@@ -46,11 +52,18 @@ def events(insole_file: Path, as_json: bool, body_weight_N: float | None) -> Non
     from pipeline.io.registry import read_any
     from pipeline.stages import defaults
 
+    if insole_file.is_dir():
+        raise JumplabError(
+            "is a folder; expected one insole recording (a Moticon .txt export or an MCAP file)",
+            path=insole_file,
+        )
     fmt, streams = read_any(insole_file)
     insoles = streams.get("insoles")
     if insoles is None:
         raise JumplabError(
-            f"a {fmt} file without insole data, expected insole forces", path=insole_file
+            f"holds no insole data ({fmt} format: {FORMAT_WORDS.get(fmt, fmt)}); expected a "
+            "Moticon insole export or an MCAP recording with insoles",
+            path=insole_file,
         )
     try:
         found = detect_jumps(insoles, body_weight_N=body_weight_N, **defaults("events"))

@@ -20,12 +20,22 @@ import click
     help="The .mcap file to write (replaced atomically if it exists).",
 )
 def export_mcap(session_out: Path, out_path: Path) -> None:
-    """Write SESSION_OUT (a session's output folder, OUT/<subject>/<session>, from
-    `jumplab run`) as MCAP: skeleton, CoM, insole forces and CoP, belt speed and jump events
+    """Write a processed session as MCAP for Foxglove.
+
+    SESSION_OUT is a session's output folder, OUT/<subject>/<session>, from `jumplab run` or
+    `jumplab study`. Skeleton, CoM, insole forces and CoP, belt speed and jump events
     as Foxglove JSON channels (see pipeline/export_mcap.py for the topics).
     """
+    from pipeline.errors import JumplabError
     from pipeline.export_mcap import export_session_mcap, load_session_outputs
 
+    found = [*session_out.glob("*/*/01_ingest"), *session_out.glob("*/01_ingest")]
+    sessions = sorted(p.parent for p in found)
+    if sessions:  # a study's (or a subject's) output folder
+        raise JumplabError(
+            f"is not a session's output folder; pass OUT/<subject>/<session>, e.g. {sessions[0]}",
+            path=session_out,
+        )
     inputs = load_session_outputs(session_out)
     counts = export_session_mcap(out_path, **inputs)
     summary = ", ".join(f"{topic} {n}" for topic, n in counts.items())

@@ -33,8 +33,11 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
     """Run the session pipeline on SESSION_DIR; outputs under OUT/<subject>/<session>/."""
     from pipeline.engine.lock import output_lock, run_log
     from pipeline.errors import JumplabError
+    from pipeline.report.index import write_index
     from pipeline.runner import check_out_dir, check_stage_names, run_session, session_subject
 
+    if session_dir.name == "session.json" and session_dir.is_file():
+        session_dir = session_dir.parent
     subject = session_subject(session_dir)
     check_out_dir(out_dir, [session_dir])
     check_stage_names(until, only)
@@ -50,6 +53,7 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
             force=force,
             progress=_echo_outcome,
         )
+        write_index(out_dir, [result])
     if result.error:
         raise JumplabError(result.error.rstrip("."))
     pdf = _report_pdf(result, "report_session", only)
@@ -78,7 +82,7 @@ def study(study_toml: Path, out_dir: Path, jobs: int, until, only, force: bool, 
     if not Path(study_toml).is_file():  # before judging --out against its folder
         found = "a folder" if Path(study_toml).is_dir() else "nothing"
         inside = Path(study_toml) / "study.toml"
-        hint = f"; did you mean {inside}?" if inside.is_file() else ""
+        hint = f"; pass {inside}" if inside.is_file() else ""
         raise JumplabError(f"expected a study.toml file, found {found}{hint}", path=study_toml)
     check_out_dir(out_dir, [Path(study_toml).parent])
     check_stage_names(until, only, study=True)
@@ -97,8 +101,12 @@ def study(study_toml: Path, out_dir: Path, jobs: int, until, only, force: bool, 
         )
     failed = [r for r in results if r.error]
     if failed:
+        sessions = [r for r in results if r.unit != "study"]
+        counts = [f"{sum(bool(r.error) for r in sessions)} of {len(sessions)} sessions"]
+        if any(r.unit == "study" and r.error for r in results):
+            counts.append("the study stages")
         raise JumplabError(
-            f"{len(failed)} of {len(results)} units failed; first: {failed[0].error.rstrip('.')}"
+            f"{' and '.join(counts)} failed; first, {failed[0].unit}: {failed[0].error.rstrip('.')}"
         )
     study_result = next((r for r in results if r.unit == "study"), None)
     classified = study_result.result("classify") if study_result else None

@@ -254,7 +254,7 @@ def _draw_trace(ax, trace: ComTrace, offsets_s: Sequence[float]) -> None:
         label = f"from insole force (RMS difference 0–1 s: {rmse})"
         ax.plot(trace.grf_t_s, 100 * trace.grf_dy_m, "--", color="tab:green", lw=1.6, label=label)
     ax.set_xlim(offsets_s[0], offsets_s[-1])
-    ax.set_xlabel("s since touchdown", fontsize=8)
+    ax.set_xlabel("time since touchdown (s)", fontsize=8)
     ax.set_ylabel("CoM height change (cm)", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.legend(loc="upper right", fontsize=7, frameon=False)
@@ -271,6 +271,66 @@ def landing_title(jump: int, observed_stable: bool | None, evidence: str) -> str
     return f"Jump {jump} — observed {label}" + (f" — {evidence}" if evidence else "")
 
 
+def _draw_panels(ax, frames: _Frames, offsets_s: Sequence[float], cols: int) -> None:
+    """Every panel of a contact sheet in the one axes ``ax``: panel i is frame i shifted onto a
+    grid of ``cols`` columns (each the size of :meth:`_Frames.limits`), with its time and
+    frame; ticks (real lab coordinates, m) only along the bottom-left panel."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Rectangle
+    from matplotlib.ticker import MaxNLocator
+
+    (xlo, xhi), (ylo, yhi) = frames.limits()
+    w, h = xhi - xlo, yhi - ylo
+    gap = 0.05 * w
+    n = len(offsets_s)
+    rows = -(-n // cols)
+    bone_colors = [
+        "tab:blue" if "LEFT" in a + b else "tab:red" if "RIGHT" in a + b else "0.3"
+        for a, b in frames.bones
+    ]
+    segs, colors, joints, com, cop, grf = [], [], [], [], [], []
+    for i in range(n):
+        r, c = divmod(i, cols)
+        x0, y0 = c * (w + gap), (rows - 1 - r) * (h + gap)
+        shift = np.array([x0 - xlo, y0 - ylo])
+        segs += [
+            np.array([frames.joints[a][i], frames.joints[b][i]]) + shift for a, b in frames.bones
+        ]
+        colors += bone_colors
+        segs.append(np.array([[x0, y0 - ylo], [x0 + w, y0 - ylo]]))  # the floor
+        colors.append("0.55")
+        joints += [frames.joints[name][i] + shift for name in frames.joints]
+        com.append(frames.com[i] + shift)
+        if np.isfinite(frames.cop[i]).all() and np.isfinite(frames.force[i]):
+            base = frames.cop[i] + shift
+            cop.append(base)
+            tip = base + GRF_ARROW_M_PER_N * np.array([frames.force_x[i], frames.force[i]])
+            grf.append(np.array([base, tip]))
+        ax.add_patch(Rectangle((x0, y0), w, h, fill=False, lw=0.6, ec="0.75"))
+        ax.text(x0 + 0.03 * w, y0 + 0.97 * h, f"{offsets_s[i]:+.2f} s", va="top", fontsize=9)
+    ax.add_collection(LineCollection(segs, colors=colors, linewidths=2.0))
+    pts = np.array(joints).reshape(-1, 2)
+    ax.plot(pts[:, 0], pts[:, 1], "o", color="0.15", ms=2.5)
+    com_xy = np.array(com).reshape(-1, 2)
+    ax.plot(com_xy[:, 0], com_xy[:, 1], "o", color="gold", mec="black", ms=8, label="CoM")
+    cop_xy = np.array(cop).reshape(-1, 2)
+    ax.plot(cop_xy[:, 0], cop_xy[:, 1], "^", color="tab:green", mec="black", ms=7, label="CoP")
+    ax.add_collection(LineCollection(grf, colors="tab:green", linewidths=2.5, label="GRF"))
+    ax.set_xlim(-gap, cols * (w + gap))
+    ax.set_ylim(-gap, rows * (h + gap))
+    ax.set_aspect("equal")
+    xt = [t for t in MaxNLocator(4).tick_values(xlo, xhi) if xlo <= t <= xhi]
+    yt = [t for t in MaxNLocator(4).tick_values(ylo, yhi) if ylo <= t <= yhi]
+    ax.set_xticks([t - xlo for t in xt], [f"{t:.1f}" for t in xt])
+    ax.set_yticks([t - ylo for t in yt], [f"{t:.1f}" for t in yt])
+    ax.tick_params(labelsize=7)
+    for spine in ax.spines.values():
+        spine.set_visible(False)
+    ax.set_xlabel("x forward (m), bottom-left panel's scale", fontsize=8)
+    ax.set_ylabel("y up (m)", fontsize=8)
+    ax.legend(loc="upper right", fontsize=7, frameon=False, ncols=3, bbox_to_anchor=(1.0, 1.06))
+
+
 def contact_sheet(
     path: str | Path,
     *,
@@ -281,14 +341,16 @@ def contact_sheet(
     title: str,
     bones: Sequence[tuple[str, str]] | None = None,
     offsets_s: Sequence[float] = SHEET_OFFSETS_S,
-    size_px: tuple[int, int] = (1800, 960),
+    size_px: tuple[int, int] = (1200, 640),
     trace: ComTrace | None = None,
 ) -> Path:
     """Write a PNG of the landing at ``touchdown_s + offsets_s`` (s), one panel per time.
 
-    Panels are laid out in two rows, with the CoM check ``trace`` (:func:`com_trace`) in a
-    strip below them when given; ``size_px`` (width, height) is the exact pixel size.
-    ``bones`` defaults to :data:`pipeline.io.channels.BONE_LIST`. Returns ``path``.
+    The panels are laid out in two rows in one axes (one figure, few artists: the cost is that
+    of the lines drawn, not of a subplot per panel), with the CoM check ``trace``
+    (:func:`com_trace`) in a strip below them when given; ``size_px`` (width, height) is the
+    exact pixel size. ``bones`` defaults to :data:`pipeline.io.channels.BONE_LIST`. Returns
+    ``path``.
     """
     from matplotlib.figure import Figure
 
@@ -296,32 +358,17 @@ def contact_sheet(
 
     times = touchdown_s + np.asarray(offsets_s, dtype=float)
     frames = _Frames(times, joints_lab, com, forces, bones_or_default(bones))
-    from matplotlib.ticker import NullLocator
-
     cols = int(np.ceil(len(times) / 2))
     fig = Figure(figsize=(size_px[0] / SAVE_DPI, size_px[1] / SAVE_DPI))
-    rows = 2 if trace is None else 3
-    grid = fig.add_gridspec(rows, cols, height_ratios=[1.0, 1.0, 0.6][:rows])
-    axes = np.array([fig.add_subplot(grid[r, c]) for r in range(2) for c in range(cols)])
+    rows = 1 if trace is None else 2
+    grid = fig.add_gridspec(  # fixed margins: no layout engine re-measuring every text
+        rows, 1, height_ratios=[2.0, 0.6][:rows], left=0.05, right=0.99, bottom=0.07, top=0.9,
+        hspace=0.25,
+    )  # fmt: skip
+    _draw_panels(fig.add_subplot(grid[0, 0]), frames, offsets_s, cols)
     if trace is not None:
-        _draw_trace(fig.add_subplot(grid[2, :]), trace, offsets_s)
-    for i, ax in enumerate(axes):
-        if i >= len(times):
-            ax.set_axis_off()
-            continue
-        _View(ax, frames).update(i)
-        ax.text(0.03, 0.97, f"{offsets_s[i]:+.2f} s", transform=ax.transAxes, va="top", fontsize=9)
-        if i != cols:  # ticks (the costly part of drawing) only on the bottom-left panel
-            ax.xaxis.set_major_locator(NullLocator())
-            ax.yaxis.set_major_locator(NullLocator())
-    axes[0].legend(loc="lower right", fontsize=7, frameon=False)
+        _draw_trace(fig.add_subplot(grid[1, 0]), trace, offsets_s)
     fig.suptitle(title, fontsize=11)
-    if trace is None:
-        fig.supxlabel("x forward (m)", fontsize=9)
-        fig.supylabel("y up (m)", fontsize=9)
-    else:  # the strip has its own axis labels: name the panels' axes on the ticked one
-        axes[cols].set_xlabel("x forward (m)", fontsize=8)
-        axes[cols].set_ylabel("y up (m)", fontsize=8)
     return save_figure(path, fig)
 
 

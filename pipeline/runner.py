@@ -201,7 +201,8 @@ def run_study(
         results.sort(key=lambda r: order.get(r.unit_dir, 0))
         log.debug("study sessions took %.1f s", time.perf_counter() - t0)
         study_stages, study_only = _study_selection(STUDY_STAGES, session_names, until, only)
-        if study_stages:
+        stale = only is not None and any(r.error for r in results)  # --only needs them current
+        if study_stages and not stale:
             base_keys = {f"{r.unit}/{o.stage}": o.key for r in results for o in r.outcomes if o.key}
             finished: list[StageOutcome] = []
 

@@ -117,9 +117,9 @@ def figure(image: np.ndarray, caption: str, *, max_height_in: float = MAX_FIGURE
         W, H = A4_PORTRAIT_IN
         left = LEFT_IN + (TEXT_WIDTH_IN - w_in) / 2
         ax = fig.add_axes((left / W, 1 - (top_in + h_in) / H, w_in / W, h_in / H))
-        ax.imshow(image, interpolation="antialiased")
+        ax.imshow(image, interpolation="none")
         ax.set_axis_off()
-        _text(fig, LEFT_IN, top_in + h_in + 0.06, "\n".join(lines), CAPTION_PT, style="italic")
+        _text(fig, LEFT_IN, top_in + h_in + 0.06, "\n".join(lines), CAPTION_PT)
 
     return Block(h_in + 0.06 + len(lines) * _line_in(CAPTION_PT) + 2 * GAP_IN, draw)
 

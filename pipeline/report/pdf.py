@@ -3,8 +3,9 @@ analysis (its figures with their captions, its tables), laid out by :mod:`pipeli
 
 Built with matplotlib's ``PdfPages`` on A4 portrait pages (no pyplot, so no global state). The
 file is byte-stable: the same inputs give the same bytes (no creation date, fixed producer,
-matplotlib's defaults rather than the user's ``matplotlibrc``, fonts embedded as TrueType so
-the text can be searched and copied). Written atomically (:mod:`pipeline.io.atomic`).
+matplotlib's defaults rather than the user's ``matplotlibrc``, fonts embedded as Type 3 subsets:
+the text can be searched and copied, and writing them is several times cheaper than TrueType
+subsetting, which cost half the report's time). Written atomically (:mod:`pipeline.io.atomic`).
 
 Page plan, in order:
 
@@ -40,8 +41,8 @@ from pipeline.report.quality import quality_text
 
 FIGURE_DPI = 150
 TEXT_CELL_CHARS = 28
-THUMBNAIL_STEP = 3
-"""QC thumbnails keep every 3rd pixel of the sheet in each direction (1800 x 960 -> 600 x 320)."""
+THUMBNAIL_STEP = 2
+"""QC thumbnails keep every 2nd pixel of the sheet in each direction (1200 x 640 -> 600 x 320)."""
 
 # decimals by unit suffix of a column name (the longest matching suffix wins)
 DECIMALS_BY_SUFFIX = {
@@ -277,7 +278,7 @@ def build_report(
     path = Path(path)
     with matplotlib.rc_context():
         matplotlib.rcdefaults()
-        matplotlib.rcParams.update({"pdf.fonttype": 42, "font.family": "DejaVu Sans"})
+        matplotlib.rcParams.update({"pdf.fonttype": 3, "font.family": "DejaVu Sans"})
         pages = layout.paginate(blocks)
         with atomic_open(path, "wb") as fh, PdfPages(fh, metadata=metadata) as pdf:
             for number, placed in enumerate(pages, start=1):
