@@ -172,16 +172,17 @@ class _Progress:
         return self.bar
 
     def session(self, result, done: int, total: int) -> None:
-        """One session (or the study unit, at the end) finished."""
+        """One session finished, or the study unit (its summary line, after its stages)."""
         from pipeline.runner import describe
 
-        if self.quiet or result.unit == "study":
+        if self.quiet:
             return
         if not self.tty:
             click.echo(describe(result), err=True)
             return
         self.lines.append(describe(result))
-        self._bar(total, "sessions").update(1)
+        if result.unit != "study":
+            self._bar(total, "sessions").update(1)
 
     def stage(self, outcome, done: int, total: int) -> None:
         """One study stage finished (ran, cached, skipped or failed)."""

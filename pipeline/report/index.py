@@ -5,7 +5,7 @@ under ``OUT/``, so it also lists the sessions of earlier runs into the same fold
 folder (``OUT/<subject>/<session>/NN_<stage>/``, ``OUT/study/NN_<stage>/``) gets a heading with
 the stage's title and a line per output file: a table's line is the first sentence of its schema
 (``schemas/tables``, columns and units there), a figure's the first sentence of its caption (from
-the results of this run; "figure" for one a run before wrote), a QC contact sheet's its jump.
+the results of this run; "caption in the report" for one a run before wrote), a QC contact sheet's its jump.
 Bookkeeping files (``provenance.json``, ``result.pkl``) are named once at the top, not per folder.
 """
 
@@ -26,8 +26,9 @@ OTHER_FILES = {
     "body.json": "the Hanavan segment masses, lengths and inertias used for the CoM",
     "sync.json": "insole-to-Kinect clock offset (s), drift, confidence and method",
     "body_weight.json": "the body weight (N) used for the jump measures and where it came from",
-    "com.csv": "whole-body CoM (m, lab frame) per Kinect frame; `gap_s` the length of the gap a "
-    "sample was filled across (s)",
+    "problems.json": "why a subject's or phase's fit is missing or doubtful, if any",
+    "com.csv": "whole-body CoM (m, lab frame) per Kinect frame; `in_gap` 1 where a joint the "
+    "body model needs is missing",
     "torque_sensitivity.csv": "mean landing-phase peak moments (N·m) against the low-pass cut-off (Hz)",
     "torque_landings.csv": "the landings the control-law comparison used, with their peaks (N·m)",
     "torque_exclusions.csv": "forward landings per condition: compared, or left out and why",
@@ -76,7 +77,7 @@ def _describe(path: Path, tables: dict[str, str], captions: dict[Path, str]) -> 
         kind = "QC contact sheet" if sheet.group(2) == "png" else "QC video"
         return f"{kind} of jump {int(sheet.group(1))}"
     if path.suffix == ".png":
-        return f"figure: {captions.get(path.resolve(), 'figure')}"
+        return f"figure: {captions.get(path.resolve(), 'caption in the report')}"
     if name.startswith("params_") and path.suffix == ".toml":
         return "the subject's fitted model parameters (usable with `jumplab domain --params`)"
     return path.suffix.lstrip(".") + " file"
@@ -93,7 +94,7 @@ def _unit_dirs(out_dir: Path) -> list[Path]:
     """``OUT/study`` and every ``OUT/<subject>/<session>`` that holds a stage folder."""
     stage_folder = re.compile(r"^\d\d_")
     units = {
-        p.parent.parent
+        p.parent
         for p in out_dir.glob("*/*/*")
         if p.is_dir() and stage_folder.match(p.name) and p.parent.parent.parent == out_dir
     }
