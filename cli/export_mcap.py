@@ -28,8 +28,10 @@ def export_mcap(session_out: Path, out_path: Path) -> None:
     """
     from pipeline.errors import JumplabError
     from pipeline.export_mcap import export_session_mcap, load_session_outputs
+    from pipeline.stages import BY_NAME
 
-    found = [*session_out.glob("*/*/01_ingest"), *session_out.glob("*/01_ingest")]
+    first = BY_NAME["ingest"].folder  # every session's output folder has it
+    found = [*session_out.glob(f"*/*/{first}"), *session_out.glob(f"*/{first}")]
     sessions = sorted(p.parent for p in found)
     if sessions:  # a study's (or a subject's) output folder
         raise JumplabError(

@@ -374,7 +374,7 @@ def test_cli_events_bad_input_exits_2(tmp_path):
     belt = tmp_path / "belt.csv"
     belt.write_text("time_s,belt_speed_mps\n0.0,0.0\n0.1,0.1\n")
     res = CliRunner().invoke(cli, ["events", str(belt)])
-    assert res.exit_code == 2 and "without insole data" in res.output
+    assert res.exit_code == 2 and "holds no insole data" in res.output
     assert "Traceback" not in res.output
 
 

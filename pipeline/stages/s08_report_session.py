@@ -15,7 +15,7 @@ WANTS = ("align", "com", "sync", "events", "landings", "torque")
 PARAMS = {
     "qc_sheets": Param(True, "draw a QC contact sheet per landing"),
     "qc_video": Param(False, "also write a short MP4 per landing"),
-    "date_on_cover": Param(False, "print today's date on the cover (breaks byte-identity)"),
+    "date_on_cover": Param(False, "print today's date on the summary page (breaks byte-identity)"),
 }
 SHEET_CAPTION = (
     "Sagittal skeleton, CoM, CoP and ground reaction force around touchdown, with the "

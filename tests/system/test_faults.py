@@ -556,7 +556,8 @@ def test_fault_stops_its_stage_with_a_reason(fault, base, tmp_path):
         out = tmp_path.with_name(f"{tmp_path.name}-out")
         res = invoke("study", path, "--out", out, "--until", "events")
         line = error_line(res)
-        assert line.startswith(f"jumplab: error: 1 of 1 units failed; first: stage {stage}: ")
+        assert line.startswith("jumplab: error: 1 of 1 sessions failed; first, S1/")
+        assert f": stage {stage}: " in line, line
         assert problem in line, line
         return
     res = invoke("run", session, "--out", tmp_path / "out", "--until", "torque")
@@ -841,6 +842,7 @@ def test_one_bad_session_fails_the_study_but_not_the_others(base, tmp_path):
     out = tmp_path / "out"
     res = invoke("study", study_dir / "study.toml", "--out", out, "--until", "events")
     line = error_line(res)
-    assert line.startswith("jumplab: error: 1 of 2 units failed; first: stage ingest: ")
+    assert line.startswith("jumplab: error: 1 of 2 sessions failed; first, S1/forward_none: ")
+    assert ": stage ingest: " in line, line
     assert str(study_dir / "S1" / "forward_none" / "kinect.json") in line
     assert (stage_dir(out / "S1/vertical", "events") / "events.csv").is_file()
