@@ -134,8 +134,8 @@ def session_traces(insoles, com, jumps, *, title: str = ""):
     axes = list(axes[:, 0])
     if insoles is not None:
         ax = axes.pop(0)
-        force = sum(
-            np.nan_to_num(np.asarray(insoles[f"{s}_force_N"], dtype=float))
+        force = sum(  # NaN where a side has no sample: gaps show as gaps, not as flights
+            np.asarray(insoles[f"{s}_force_N"], dtype=float)
             for s in ("left", "right")
             if f"{s}_force_N" in insoles
         )
@@ -156,5 +156,5 @@ def session_traces(insoles, com, jumps, *, title: str = ""):
         for j in jumps:
             ax.axvline(j.touchdown_s, color="tab:red", lw=0.5, alpha=0.5)
         label(ax, "time, Kinect clock (s)", "CoM position (m)")
-        ax.legend(loc="upper right", ncols=2, frameon=False)
+        ax.legend(loc="center right", ncols=2, frameon=False)
     return fig

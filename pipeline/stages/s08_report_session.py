@@ -116,7 +116,11 @@ def run(inputs: dict, params: dict, out: Path) -> SessionReportResult:
         sections.append(Section("Force, events and CoM", figures=figure_paths(figures, out)))
     if landings is not None and len(landings.table):
         table = landings.table[[c for c in LANDING_COLUMNS if c in landings.table.columns]]
-        sections.append(Section("Landings", tables=[("Landings", table, LANDINGS_CAPTION)]))
+        sections.append(
+            Section(
+                "Landings", tables=[("Touchdown state and observed label", table, LANDINGS_CAPTION)]
+            )
+        )
     if "torque" in inputs:
         torque = inputs["torque"]
         table = torque.table[[c for c in TORQUE_COLUMNS if c in torque.table.columns]]
