@@ -40,7 +40,7 @@ from pipeline.report import layout
 from pipeline.report.quality import quality_text
 
 FIGURE_DPI = 150
-TEXT_CELL_CHARS = 28
+TEXT_CELL_CHARS = 44
 THUMBNAIL_STEP = 2
 """QC thumbnails keep every 2nd pixel of the sheet in each direction (1200 x 640 -> 600 x 320)."""
 
@@ -64,7 +64,13 @@ DECIMALS_BY_SUFFIX = {
     "_kg": 1,
     "_pct": 1,
 }
-DIMENSIONLESS_DECIMALS = {"r2": 3, "accuracy": 3, "balanced_accuracy": 3}
+DIMENSIONLESS_DECIMALS = {
+    "r2": 3,
+    "accuracy": 3,
+    "balanced_accuracy": 3,
+    "sensitivity": 3,
+    "specificity": 3,
+}
 
 
 def format_value(column: str, value: Any) -> str:
@@ -180,6 +186,14 @@ def _image(source: Any) -> np.ndarray:
 
 
 def _table_spec(title: str, frame: pd.DataFrame, caption: str) -> layout.TableSpec:
+    """The laid-out table; a text column holding one long value in every row (a model's
+    description) is stated once after the caption instead of being shortened in each cell."""
+    for c in list(frame.columns):
+        text = pd.api.types.is_string_dtype(frame[c]) or frame[c].dtype == object
+        values = frame[c].dropna().unique() if text else ()
+        if len(frame) and len(values) == 1 and len(str(values[0])) > TEXT_CELL_CHARS:
+            caption = f"{caption} {' '.join(header(str(c)))}: {values[0]}."
+            frame = frame.drop(columns=c)
     numeric = [
         pd.api.types.is_numeric_dtype(frame[c].dtype) and not pd.api.types.is_bool_dtype(frame[c])
         for c in frame.columns

@@ -192,7 +192,24 @@ def test_format_value_rounds_by_unit(column, value, text):
 
 def test_long_text_cells_are_shortened():
     text = format_value("evidence", "left foot stepped 0.21 m forward at 0.45 s after touchdown")
-    assert len(text) <= 28 and text.endswith("…")
+    assert len(text) == 44 and text.endswith("…")
+
+
+def test_a_constant_long_text_column_goes_to_the_caption(tmp_path):
+    method = "linear mixed model (statsmodels MixedLM, REML): peak ~ law + x0 + vx0 + vy0"
+    frame = pd.DataFrame(
+        {"joint": ["knee", "ankle"], "effect_pct": [-19.7, -11.4], "method": method}
+    )
+    path = build_report(
+        tmp_path / "m.pdf",
+        title="M",
+        cover={},
+        quality={},
+        sections=[Section("S", tables=[("Effects", frame, "Effect of the law.")])],
+    )
+    text = " ".join(pypdf.PdfReader(path).pages[1].extract_text().split())
+    assert f"Effect of the law. method: {method}." in text
+    assert text.count("statsmodels") == 1 and "effect (%)" in text
 
 
 def test_quality_sections_from_stage_summaries(tmp_path):
