@@ -221,7 +221,7 @@ def thumbnails(images: Sequence[np.ndarray], labels: Sequence[str], caption: str
         names = labels[start : start + cols * rows_per_block]
         rows = -(-len(chunk) // cols)
         pad = 6
-        tile = np.ones((rows * (th + pad), cols * (tw + pad), 3))
+        tile = np.full((rows * (th + pad), cols * (tw + pad), 3), 255, dtype=np.uint8)
         for k, img in enumerate(chunk):
             r, c = divmod(k, cols)
             tile[r * (th + pad) : r * (th + pad) + th, c * (tw + pad) : c * (tw + pad) + tw] = img[

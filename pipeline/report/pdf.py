@@ -160,29 +160,30 @@ class Section:
 
 
 def _image(source: Any) -> np.ndarray:
-    """RGB array (floats 0-1) of a PNG path or a matplotlib Figure (rendered at FIGURE_DPI).
+    """RGB array (uint8) of a PNG path or a matplotlib Figure (rendered at FIGURE_DPI).
 
-    Transparency is composited onto white, so the PDF holds one plain image per figure.
+    Transparency is composited onto white, so the PDF holds one plain image per figure. Bytes,
+    not floats: a page of figures costs their pixels once, not a float copy of each.
     """
-    import matplotlib.image as mpimg
+    from PIL import Image
 
     if isinstance(source, str | Path):
         path = Path(source)
         if not path.is_file():
             raise JumplabError("figure file not found", path=path)
-        image = mpimg.imread(path, format="png")
+        image = Image.open(path)
     else:
         buf = io.BytesIO()
         source.savefig(buf, format="png", dpi=FIGURE_DPI, metadata={"Software": None})
         buf.seek(0)
-        image = mpimg.imread(buf, format="png")
-    image = np.asarray(image, dtype=float)  # PNGs read as floats in [0, 1]
-    if image.ndim == 2:
-        image = np.repeat(image[:, :, None], 3, axis=2)
-    if image.shape[2] == 4:
-        alpha = image[:, :, 3:]
-        image = image[:, :, :3] * alpha + (1.0 - alpha)
-    return image
+        image = Image.open(buf)
+    image.load()
+    if image.mode in ("RGBA", "LA", "P"):
+        image = image.convert("RGBA")
+        white = Image.new("RGB", image.size, (255, 255, 255))
+        white.paste(image, mask=image.getchannel("A"))
+        image = white
+    return np.asarray(image.convert("RGB"))
 
 
 def _table_spec(title: str, frame: pd.DataFrame, caption: str) -> layout.TableSpec:
