@@ -167,7 +167,12 @@ class _Progress:
             self.bar.__exit__(None, None, None)
             self.bar = None
         if self.bar is None:
-            self.bar = click.progressbar(length=total, label=label, file=sys.stderr)
+            self.bar = click.progressbar(
+                length=total,
+                label=label,
+                file=sys.stderr,
+                item_show_func=lambda item: item,  # the unit or stage that just finished
+            )
             self.bar.__enter__()
         return self.bar
 
@@ -182,7 +187,7 @@ class _Progress:
             return
         self.lines.append(describe(result))
         if result.unit != "study":
-            self._bar(total, "sessions").update(1)
+            self._bar(total, "sessions").update(1, result.unit)
 
     def stage(self, outcome, done: int, total: int) -> None:
         """One study stage finished (ran, cached, skipped or failed)."""
@@ -195,9 +200,7 @@ class _Progress:
             click.echo(line, err=True)
             return
         self.lines.append(line)
-        bar = self._bar(total, "study stages")
-        bar.label = "study stages"
-        bar.update(1)
+        self._bar(total, "study stages").update(1, f"{outcome.stage} {outcome.status}")
 
     def __exit__(self, *exc) -> None:
         if self.bar is not None:
