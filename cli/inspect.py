@@ -70,7 +70,6 @@ def summarize(path: str) -> dict:
     """The facts ``inspect`` prints: format, streams, warnings and per-format details; for an
     MCAP file also its channels. A processed session from ``jumplab export-mcap`` (no raw
     recordings in it) has channels and no streams."""
-    from pipeline.errors import JumplabError
     from pipeline.export_mcap import TOPICS as EXPORT_TOPICS
     from pipeline.io.registry import format_of
 
@@ -78,15 +77,7 @@ def summarize(path: str) -> dict:
     fmt = format_of(path).name
     channels = mcap_channels(path) if fmt == "mcap" else []
     exported = bool(channels) and {c["topic"] for c in channels} <= set(EXPORT_TOPICS)
-    if exported:
-        streams = {}
-    else:
-        try:
-            streams = format_of(path).read(path)
-        except JumplabError:
-            if not channels:
-                raise
-            streams = {}
+    streams = {} if exported else format_of(path).read(path)  # a bad recording: its error
     out: dict = {"file": str(path), "format": fmt, "streams": [], "warnings": []}
     if fmt == "mcap":
         out["content"] = "a processed session (jumplab export-mcap)" if exported else "a recording"
