@@ -3,8 +3,9 @@
 A report is a list of blocks; :func:`paginate` puts them on pages in order, each below the
 previous, and starts a new page when a block does not fit in what is left. Tables and
 key-value lists are split between rows (their header, and a table's caption, repeated with
-"continued"); a figure and its caption are one block, so a caption is always on its figure's
-page, directly under it; a heading stays with the block after it. Columns of a table are never
+"continued"); a figure that does not fit is drawn down to :data:`MIN_SHRINK` of its height
+before it moves to the next page; a figure and its caption are one block, so a caption is
+always on its figure's page, directly under it; a heading stays with the block after it. Columns of a table are never
 split: the font shrinks (down to :data:`MIN_TABLE_PT`) until every column fits the text width,
 and long text cells are shortened. Text widths are estimated from character counts
 (:data:`CHAR_EM`), so no text is measured and each table column is one text artist: drawing
@@ -31,6 +32,9 @@ LINE_EM = 1.35
 TABLE_PT, MIN_TABLE_PT = 8.0, 5.5
 CAPTION_PT = 8.5
 MAX_FIGURE_HEIGHT_IN = 0.62 * BODY_HEIGHT_IN
+MIN_SHRINK = 0.75
+"""A figure that does not fit what is left of a page is drawn down to 75 % of its height there
+rather than leaving the rest of the page empty."""
 GAP_IN = 0.12
 
 
@@ -53,6 +57,8 @@ class Block:
     split: Callable | None = None
     keep_with_next: bool = False
     page_break: bool = False
+    shrink: Callable | None = None
+    """``shrink(avail_in)``: the block drawn smaller to fit ``avail_in``, or None."""
 
 
 def heading(text: str, pt: float = 13.0) -> Block:
@@ -121,7 +127,17 @@ def figure(image: np.ndarray, caption: str, *, max_height_in: float = MAX_FIGURE
         ax.set_axis_off()
         _text(fig, LEFT_IN, top_in + h_in + 0.06, "\n".join(lines), CAPTION_PT)
 
-    return Block(h_in + 0.06 + len(lines) * _line_in(CAPTION_PT) + 2 * GAP_IN, draw)
+    extra_in = 0.06 + len(lines) * _line_in(CAPTION_PT) + 2 * GAP_IN
+
+    def shrink(avail_in):
+        fit_in = avail_in - extra_in - 1e-3
+        if fit_in < MIN_SHRINK * h_in:
+            return None
+        smaller = figure(image, caption, max_height_in=fit_in)
+        smaller.shrink = None  # once: a shrunk figure fits where it was shrunk for
+        return smaller
+
+    return Block(h_in + extra_in, draw, shrink=shrink)
 
 
 @dataclass
@@ -195,7 +211,7 @@ def table(spec: TableSpec, *, continued: bool = False) -> Block:
             )
 
     def split(avail_in):
-        n = int((avail_in - top_h - head_h - GAP_IN) // row_h)
+        n = int((avail_in - top_h - head_h - 2 * GAP_IN) // row_h)
         if n < 4 or n >= spec.n_rows:
             return None
         first = TableSpec(
@@ -253,6 +269,10 @@ def paginate(blocks: Sequence[Block]) -> list[list[tuple[Block, float]]]:
             parts = block.split(avail) if block.split else None
             if parts is not None:
                 queue[:0] = list(parts)
+                continue
+            smaller = block.shrink(avail) if block.shrink and not block.keep_with_next else None
+            if smaller is not None:
+                queue.insert(0, smaller)
                 continue
             pages.append([])
             y = TOP_IN
