@@ -146,7 +146,7 @@ def summary_section(inputs: dict):
                 (
                     "classification accuracy",
                     f"{100 * hits / n:.1f} % of {n} landings (95 % Wilson interval "
-                    f"{100 * low:.1f}–{100 * high:.1f} %; the paper reports 90 %)",
+                    f"{100 * low:.1f}–{100 * high:.1f} %; the paper reports 93.0 %)",
                 )
             )
     tables = []
