@@ -14,13 +14,13 @@ from pipeline.landings import extract_landings
 from pipeline.report.tables import validate_table
 from pipeline.stages import defaults
 from pipeline.timeseries import TimeSeries
+from pipeline.torque_figure import landing_moments_figure
 from pipeline.torque_session import (
     HEEL_SHARE,
     absorption_end_s,
     cop_x_m,
     landing_curve,
     landing_inputs,
-    landing_moments_figure,
     peak_in_phase,
     split_horizontal_force,
     torques_table,

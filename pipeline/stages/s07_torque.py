@@ -63,10 +63,10 @@ def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
     from pipeline.com import grid_joints, model_joints
     from pipeline.io.atomic import write_csv
     from pipeline.timeseries import TimeSeries
+    from pipeline.torque_figure import landing_moments_figure
     from pipeline.torque_session import (
         landing_curve,
         landing_inputs,
-        landing_moments_figure,
         sensitivity_table,
         torques_table,
     )

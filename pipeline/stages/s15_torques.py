@@ -52,7 +52,7 @@ def run(inputs: dict, params: dict, out: Path) -> TorquesResult:
         exclusion_counts,
         sensitivity_summary,
     )
-    from pipeline.torque_session import landing_moments_figure
+    from pipeline.torque_figure import landing_moments_figure
 
     results = [r for u in inputs["sessions"] if (r := u.result("torque")) is not None]
     if not results:
