@@ -383,20 +383,20 @@ def _limit_file_size(limit_bytes: int):
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_FSIZE semantics")
 def test_a_write_that_fails_is_one_sentence_and_leaves_no_debris(study, tmp_path):
-    """A full disk, as the file-size limit makes it: the result file cannot be written."""
+    """A full disk, as the file-size limit makes it: the com stage's table cannot be written."""
     out = tmp_path / "out"
     session = study.parent / "S1" / "vertical"
     done = subprocess.run(
-        _jumplab("run", session, "--out", out, "--until", "ingest"),
+        _jumplab("run", session, "--out", out, "--until", "com"),
         cwd=ROOT,
         capture_output=True,
         text=True,
         preexec_fn=_limit_file_size(256 * 1024),
     )
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
-    folder = out / "S1" / "vertical" / "01_ingest"
+    folder = out / "S1" / "vertical" / "03_com"
     assert done.stderr.strip().splitlines()[-1] == (
-        f"jumplab: error: stage ingest: {folder}: cannot write (File too large)."
+        f"jumplab: error: stage com: {folder}: cannot write (File too large)."
     ), done.stderr
     assert "internal error" not in done.stderr
     assert not list(out.rglob(".*.tmp-*")) and not folder.exists()
