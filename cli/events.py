@@ -35,7 +35,17 @@ COLUMNS = {
     default=None,
     help="Body weight (N); from the stillest second of quiet standing when omitted.",
 )
-def events(insole_file: Path, as_json: bool, body_weight_N: float | None) -> None:
+@click.option(
+    "--insole-samples",
+    type=click.Choice(["interval_mean", "point"]),
+    default="interval_mean",
+    show_default=True,
+    help="What a sample is: the mean force over its interval, or the force at its time "
+    "(sets the sub-sample timing of take-off and touchdown).",
+)
+def events(
+    insole_file: Path, as_json: bool, body_weight_N: float | None, insole_samples: str
+) -> None:
     """List the jumps in an insole recording, in the file's own time.
 
     INSOLE_FILE is a Moticon .txt export or an MCAP recording with insoles.
@@ -66,7 +76,8 @@ def events(insole_file: Path, as_json: bool, body_weight_N: float | None) -> Non
             path=insole_file,
         )
     try:
-        found = detect_jumps(insoles, body_weight_N=body_weight_N, **defaults("events"))
+        params = defaults("events") | {"insole_samples": insole_samples}
+        found = detect_jumps(insoles, body_weight_N=body_weight_N, **params)
     except JumplabError as err:
         raise JumplabError(err.problem, path=insole_file, where=err.where) from None
     bw = found.body_weight

@@ -209,6 +209,7 @@ def detect_jumps(
     floor_margin_s: float,
     floor_sd: float,
     floor_min_N: float,
+    insole_samples: str,
     peak_window_s: float,
     settle_band: float,
     settle_hold_s: float,
@@ -234,7 +235,12 @@ def detect_jumps(
     w = bw.value_N
     level = max(flight_level_N, flight_level_bw * w) if w else flight_level_N
     threshold = max(threshold_N, threshold_bw * w) if w else threshold_N
-    floor_kw = {"margin_s": floor_margin_s, "floor_sd": floor_sd, "floor_min_N": floor_min_N}
+    floor_kw = {
+        "margin_s": floor_margin_s,
+        "floor_sd": floor_sd,
+        "floor_min_N": floor_min_N,
+        "samples": insole_samples,
+    }
 
     rejected: list[RejectedFlight] = []
     flights: list[Flight] = []  # every candidate with a take-off or a touchdown, in order

@@ -14,8 +14,8 @@ or meets (touchdown) the noise floor of the flight itself:
    above the level is the last loaded sample before take-off (A); from the interior's last
    sample forward, the first sample above it is the first loaded sample after touchdown (A).
    Walking outward from inside the flight, noise spikes within the flight never end it.
-3. **Sub-sample time.** Each sample is read as the mean force over its interval, centred on
-   its time (an insole integrates over its sampling interval; at 1 kHz the difference from a
+3. **Sub-sample time.** By default (``samples = "interval_mean"``) each sample is read as the
+   mean force over its interval, centred on its time (an insole integrates over its sampling interval; at 1 kHz the difference from a
    point sample is below 1 ms). The event lies inside A or, at take-off, possibly in the next
    sample, whose small share of the tail is below the level. Near the event the force above
    the floor is modelled as a power of the time from it, ``F - floor ∝ |t - t*|^p``:
@@ -31,6 +31,10 @@ or meets (touchdown) the noise floor of the flight itself:
    sliver the next sample's own excess implies by the same model (at most 2): a push that does
    not fall towards its end (its peak in A, at 10–20 Hz) is released at the end of A.
 
+With ``samples = "point"`` each sample is the force at its time: the same power laws and
+reference samples give the event's distance ``u`` (in intervals, within [0, 1]) from the
+event sample directly, ``(u / (u + ref))^p`` = the ratio of their excesses, no slivers.
+
 The exponents and the choice of reference samples were set on the force-plate jumps of
 ``tests/data`` (docs/validation.md "Event timing against force plates"), the only real jumps
 the project has; the residual errors are listed there.
@@ -43,6 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+SAMPLE_KINDS = ("point", "interval_mean")
 TAKEOFF_EXPONENT = 2.0
 """Power of the time to take-off with which the force falls to the floor (1)."""
 TOUCHDOWN_EXPONENT = 1.0
@@ -54,12 +59,14 @@ _BISECTIONS = 60
 class FlightFloor:
     """The unloaded reading of one flight: mean ``floor_N`` and SD ``sd_N`` of its interior
     (N), the height ``level_above_N`` (N) above the floor from which a sample counts as loaded,
-    and the ``interior`` (start, stop) sample range they come from."""
+    and the ``interior`` (start, stop) sample range they come from; ``samples`` says what a
+    sample is: ``"point"`` (the force at its time) or ``"interval_mean"`` (step 3)."""
 
     floor_N: float
     sd_N: float
     level_above_N: float
     interior: tuple[int, int]
+    samples: str = "interval_mean"
 
     def loaded(self, value: float) -> bool:
         """Whether a force (N) is above the floor's level (False for NaN)."""
@@ -75,6 +82,7 @@ def flight_floor(
     margin_s: float,
     floor_sd: float,
     floor_min_N: float,
+    samples: str = "interval_mean",
 ) -> FlightFloor | None:
     """The floor of the flight whose coarse flight samples are ``first_flight`` up to (not
     including) ``first_contact`` on the uniform times ``t`` (s) and force ``f`` (N); None when
@@ -93,7 +101,9 @@ def flight_floor(
     floor = float(np.mean(fi))
     sd = float(np.std(fi, ddof=1)) if len(fi) > 1 else 0.0
     level = max(floor_sd * sd, float(np.max(fi)) - floor, floor_min_N)
-    return FlightFloor(floor, sd, level, (a, b))
+    if samples not in SAMPLE_KINDS:
+        raise ValueError(f"samples must be one of {SAMPLE_KINDS}, got {samples!r}")
+    return FlightFloor(floor, sd, level, (a, b), samples)
 
 
 def _share(ratio: float, p: float, ref: int, cap: float) -> float:
@@ -113,6 +123,18 @@ def _share(ratio: float, p: float, ref: int, cap: float) -> float:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if h(mid) < 0 else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+def _point_share(excess: float, ref_excess: float, p: float, ref: int) -> float:
+    """Distance ``u`` (sample intervals, in [0, 1]) from the event to a point sample whose
+    excess over that of the sample ``ref`` intervals further into the contact is the ratio
+    for a force ∝ distance^p from the event: ``(u / (u + ref))^p = ratio``."""
+    if not excess > 0:
+        return 0.0
+    if not ref_excess > excess:  # no rise to read (a plateau, or the record ends): halfway
+        return 0.5
+    q = (excess / ref_excess) ** (1.0 / p)
+    return min(1.0, ref * q / (1.0 - q))
 
 
 def _excess(f: np.ndarray, floor: FlightFloor, i: int) -> float:
@@ -137,6 +159,11 @@ def takeoff_time(t: np.ndarray, f: np.ndarray, floor: FlightFloor) -> float | No
     if a < 0 or not np.isfinite(f[a]):
         return None
     dt = float(t[a + 1] - t[a]) if a + 1 < len(t) else float(t[a] - t[a - 1])
+    if floor.samples == "point":
+        return float(
+            t[a]
+            + dt * _point_share(_excess(f, floor, a), _excess(f, floor, a - 1), TAKEOFF_EXPONENT, 1)
+        )
     e_a, sliver = _excess(f, floor, a), _positive(_excess(f, floor, a + 1))
     ref = _excess(f, floor, a - 1)
     # the next sample's own excess bounds how far the tail can reach into it
@@ -155,6 +182,11 @@ def touchdown_time(t: np.ndarray, f: np.ndarray, floor: FlightFloor) -> float | 
     if k >= n or not np.isfinite(f[k]):
         return None
     dt = float(t[k] - t[k - 1]) if k > 0 else float(t[k + 1] - t[k])
+    if floor.samples == "point":
+        e_k, nxt, ref = (_excess(f, floor, i) for i in (k, k + 1, k + 2))
+        if ref >= nxt > 0:  # still rising two samples on: past the heel-strike transient
+            return float(t[k] - dt * _point_share(e_k, ref, TOUCHDOWN_EXPONENT, 2))
+        return float(t[k] - dt * _point_share(e_k, nxt, TOUCHDOWN_EXPONENT, 1))
     here = _excess(f, floor, k) + _positive(_excess(f, floor, k - 1))
     nxt, ref = _excess(f, floor, k + 1), _excess(f, floor, k + 2)
     if ref >= nxt > 0:  # still rising two samples on: past the heel-strike transient

@@ -92,17 +92,30 @@ def _side_columns(side: str) -> list[str]:
     )
 
 
-def write_export(path: Path, lr: np.ndarray, rate: int, *, stop_s: float | None = None) -> Path:
+def point_samples(f: np.ndarray, rate: int, phase: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """What an insole that samples the force at instants reports: every ``PLATE_HZ // rate``-th
+    plate sample from ``phase`` on."""
+    idx = np.arange(phase, len(f), PLATE_HZ // rate)
+    return idx / PLATE_HZ, f[idx]
+
+
+def write_export(
+    path: Path, lr: np.ndarray, rate: int, *, stop_s: float | None = None, point_phase=None
+) -> Path:
     """``lr`` (left, right force at 1000 Hz) as a Moticon OpenGo text export sampled at
     ``rate`` (forces to 1 N as the exports hold them; times to 0.01 s, or 0.001 s at 1000 Hz),
-    up to ``stop_s`` when given."""
+    up to ``stop_s`` when given; interval means, or point samples from plate sample
+    ``point_phase`` on when it is given (times then to 0.001 s)."""
     if rate == PLATE_HZ:
         t, left, right = np.arange(len(lr)) / PLATE_HZ, lr[:, 0], lr[:, 1]
+    elif point_phase is not None:
+        t, left = point_samples(lr[:, 0], rate, point_phase)
+        _, right = point_samples(lr[:, 1], rate, point_phase)
     else:
         t, left = interval_means(lr[:, 0], rate)
         _, right = interval_means(lr[:, 1], rate)
     keep = t < stop_s if stop_s is not None else np.ones(len(t), dtype=bool)
-    decimals = 3 if rate == PLATE_HZ else 2
+    decimals = 3 if rate == PLATE_HZ or point_phase is not None else 2
     columns = ["time", *_side_columns("left"), *_side_columns("right")]
     head = [
         "# Start time: 01.01.2025 10:00:00.000",
@@ -125,8 +138,8 @@ def write_export(path: Path, lr: np.ndarray, rate: int, *, stop_s: float | None 
     return path
 
 
-def events_json(path: Path) -> dict:
-    res = invoke("events", path, "--json")
+def events_json(path: Path, *options: str) -> dict:
+    res = invoke("events", path, "--json", *options)
     assert res.exit_code == 0, res.output
     return json.loads(res.output)
 
@@ -157,6 +170,21 @@ def test_events_within_5_ms_of_the_authors_rule(tmp_path, kind, rate, layout):
         assert first["start_s"] + first["duration_s"] == pytest.approx(
             rule["contact_s"], abs=TOLERANCE_S
         )
+
+
+@pytest.mark.parametrize("rate", [100, 50])
+@pytest.mark.parametrize("kind", KINDS)
+def test_point_sampled_events_within_6_ms_of_the_authors_rule(tmp_path, kind, rate):
+    """Out of sample: the point-sample reading (``--insole-samples point``) was not tuned on
+    these jumps. Every 10th/20th plate sample at five phases of the sampling grid."""
+    lr = read_plates(kind, "dual")
+    rule = authors_rule(lr.sum(axis=1))
+    step = PLATE_HZ // rate
+    for phase in range(0, step, step // 5):
+        path = write_export(tmp_path / f"{kind}{phase}.txt", lr, rate, point_phase=phase)
+        (jump,) = events_json(path, "--insole-samples", "point")["jumps"]
+        assert jump["takeoff_s"] == pytest.approx(rule["takeoff_s"], abs=0.006), phase
+        assert jump["touchdown_s"] == pytest.approx(rule["landing_s"], abs=0.006), phase
 
 
 @pytest.mark.parametrize("rate", RATES)

@@ -44,6 +44,12 @@ PARAMS = {
         4.0, "refined events: the floor plus this many SDs of its noise ...", ge=0.0, le=100.0
     ),
     "floor_min_N": Param(2.0, "... and at least this much (N)", ge=0.0, le=5000.0),
+    "insole_samples": Param(
+        "interval_mean",
+        "what an insole sample is: 'interval_mean' (the mean force over its interval) or "
+        "'point' (the force at its time); sets the sub-sample event timing (docs/model.md §13)",
+        choices=("point", "interval_mean"),
+    ),
     "peak_window_s": Param(
         0.5, "window after touchdown searched for the landing peak (s)", gt=0.0, le=10.0
     ),
@@ -91,6 +97,7 @@ def run(inputs: dict, params: dict, out: Path) -> EventsResult:
         floor_margin_s=params["floor_margin_s"],
         floor_sd=params["floor_sd"],
         floor_min_N=params["floor_min_N"],
+        insole_samples=params["insole_samples"],
         peak_window_s=params["peak_window_s"],
         settle_band=params["settle_band"],
         settle_hold_s=params["settle_hold_s"],
