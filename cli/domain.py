@@ -54,7 +54,8 @@ def domain(params_path, controllers, x0_spec, vx0_spec, out_dir):
     """Stable domain over (x0, vx0) per controller (docs/model.md §6).
 
     Writes OUT/domain.csv (x0_m, vx0_mps, stable [, controller]), OUT/boundaries.csv
-    (controller, vx0_mps, lower_x0_m, upper_x0_m) and OUT/domain.png.
+    (controller, vx0_mps, lower_x0_m, upper_x0_m, lower_clipped, upper_clipped: the bound is
+    the grid edge) and OUT/domain.png (x0 on the x-axis, as in the reports).
     """
     from pathlib import Path
 
@@ -66,6 +67,7 @@ def domain(params_path, controllers, x0_spec, vx0_spec, out_dir):
     import numpy as np
     import pandas as pd
 
+    from pipeline.domain_figure import domain_figure
     from pipeline.io.atomic import save_figure, write_csv
     from pipeline.model.controllers import get_controller
     from pipeline.model.domain import stable_domain
@@ -94,43 +96,14 @@ def domain(params_path, controllers, x0_spec, vx0_spec, out_dir):
         bounds.append(dom.boundaries.assign(controller=dom.controller))
     out = Path(out_dir)
     write_csv(out / "domain.csv", pd.concat(frames, ignore_index=True))
-    columns = ["controller", "vx0_mps", "lower_x0_m", "upper_x0_m"]
+    columns = [
+        "controller",
+        "vx0_mps",
+        "lower_x0_m",
+        "upper_x0_m",
+        "lower_clipped",
+        "upper_clipped",
+    ]
     write_csv(out / "boundaries.csv", pd.concat(bounds, ignore_index=True)[columns])
     save_figure(out / "domain.png", domain_figure(domains, params))
     click.echo(f"wrote {out / 'domain.csv'}, {out / 'boundaries.csv'}, {out / 'domain.png'}")
-
-
-def domain_figure(domains, params):
-    """Paper Fig. 5/8 style: stable region shaded per controller, bounds as lines."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pipeline.model.controllers import law_colour
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    for k, dom in enumerate(domains):
-        colour = law_colour(dom.controller, f"C{k + 3}")
-        if dom.stable.any() and dom.vx0_mps.size > 1:
-            ax.contourf(
-                dom.vx0_mps,
-                dom.x0_m,
-                dom.stable.T.astype(float),
-                levels=[0.5, 1.5],
-                colors=[colour],
-                alpha=0.2,
-            )
-        b = dom.boundaries
-        ax.plot(b.vx0_mps, b.lower_x0_m, "-", color=colour, label=f"{dom.controller}")
-        ax.plot(b.vx0_mps, b.upper_x0_m, "-", color=colour)
-    for value, name in ((params.foot_heel_m, "heel"), (params.foot_toe_m, "toe")):
-        ax.axhline(value, color="0.5", lw=0.8, ls=":")
-        ax.annotate(name, (ax.get_xlim()[1], value), ha="right", va="bottom", color="0.4")
-    ax.set_xlabel("horizontal landing velocity $v_{x0}$ (m/s)")
-    ax.set_ylabel("CoM–ankle offset at touchdown $x_0$ (m)")
-    ax.set_title("Stable landing domain (shaded: stable)")
-    ax.legend(title="controller", loc="best")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig

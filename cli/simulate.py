@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from pipeline.model.controllers import CONTROLLERS, described
+from pipeline.synth.protocol import DEFAULT_TARGETS_M
 
 
 def _int_list(value: str, option: str) -> list[int]:
@@ -35,6 +36,33 @@ def _conditions(value: str) -> list[str]:
             f"expected distinct conditions among {', '.join(CONTROLLERS)}, got {value!r}",
             where="option --conditions",
         )
+    return items
+
+
+def _targets(value: str, subjects: list[int]) -> tuple[float, ...]:
+    """Target distances (m) from ``--targets``; each must be reachable by every subject."""
+    from pipeline.errors import JumplabError
+    from pipeline.model.controllers import NO_CONTROL
+    from pipeline.synth.protocol import aimed_vx0, domain_band
+    from pipeline.synth.subject import VirtualSubject
+
+    try:
+        items = tuple(float(v) for v in value.split(",") if v.strip())
+    except ValueError:
+        items = ()
+    if not items or len(set(items)) != len(items):
+        raise JumplabError(
+            f"expected distinct distances in metres like 0.2,0.35,0.5, got {value!r}",
+            where="option --targets",
+        )
+    for number in subjects:
+        params = VirtualSubject.from_table1(number).params
+        band = domain_band(params, NO_CONTROL)
+        for target in items:
+            try:
+                aimed_vx0(params, band, target)
+            except ValueError as err:
+                raise JumplabError(f"subject {number}: {err}", where="option --targets") from None
     return items
 
 
@@ -72,6 +100,13 @@ def _conditions(value: str) -> list[str]:
     show_default=True,
     help=f"Treadmill control conditions of the forward sessions: {described()}.",
 )
+@click.option(
+    "--targets",
+    default=",".join(f"{t:g}" for t in DEFAULT_TARGETS_M),
+    show_default=True,
+    help="Forward-jump target distances marked on the belt (m, take-off to landing ankle), "
+    "comma-separated; the jumps aim at them in rotation.",
+)
 @click.option("--seed", default=0, show_default=True, type=int, help="Random seed.")
 @click.option(
     "--kinect-gzip/--no-kinect-gzip",
@@ -100,7 +135,7 @@ def _conditions(value: str) -> list[str]:
     help="How strongly the virtual subject responds to belt control: 0 = physics only; 1 = "
     "calibrated to the paper (about 8 % lower peak knee and ankle moments under buffer control).",
 )
-def simulate(out_dir, subjects, vertical, forward, conditions, seed, kinect_gzip, mcap,
+def simulate(out_dir, subjects, vertical, forward, conditions, targets, seed, kinect_gzip, mcap,
              insole_rate, belt_response):  # fmt: skip
     """Generate a virtual study: Table-1 subjects jumping on the treadmill.
 
@@ -122,6 +157,7 @@ def simulate(out_dir, subjects, vertical, forward, conditions, seed, kinect_gzip
         )
     numbers = _int_list(subjects, "--subjects")
     conds = _conditions(conditions)
+    target_list = _targets(targets, numbers)
     if vertical == 0 and forward == 0:
         raise JumplabError("nothing to simulate", where="options --vertical/--forward")
     start = time.perf_counter()
@@ -136,6 +172,7 @@ def simulate(out_dir, subjects, vertical, forward, conditions, seed, kinect_gzip
         mcap=mcap,
         insole_rate_hz=insole_rate,
         belt_response=belt_response,
+        targets_m=target_list,
         progress=lambda line: click.echo(f"  {line}", err=True),
     )
     click.echo(f"wrote {path} in {time.perf_counter() - start:.1f} s")

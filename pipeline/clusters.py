@@ -110,20 +110,23 @@ class ClusterResult:
     Attributes
     ----------
     table
-        The forward jumps that were clustered (finite x0, vx0), with the input's columns plus
-        ``row`` (position in the input table = index of the jump's window), ``cluster``
-        (0..n_clusters-1, numbered by increasing mean vx0, then x0) and ``core`` (bool: within
-        one SD of its cluster mean on both axes).
+        The forward jumps with finite x0, vx0, with the input's columns plus ``row`` (position
+        in the input table = index of the jump's window), ``clustered`` (bool: observed stable,
+        so used to form the clusters), ``cluster`` (0..n_clusters-1, numbered by increasing
+        centre vx0, then x0; jumps not clustered get the nearest centre) and ``core`` (bool:
+        clustered and within one SD of its cluster's centre on both axes).
     summary
-        One row per cluster: ``cluster, n_jumps, n_core``, mean and SD (ddof 1) of ``x0_m``,
-        ``vx0_mps`` (``x0_mean_m, x0_sd_m, vx0_mean_mps, vx0_sd_mps``) over all members, and the
-        mean touchdown state of the core jumps used for simulation
-        (``core_x0_m, core_vx0_mps, core_vy0_mps, core_y0_m``).
+        One row per cluster: ``cluster, n_jumps`` (all assigned), ``n_stable`` (clustered),
+        ``n_recovery`` (assigned but not observed stable: a recovery step or balancing
+        movement, or no label; kept out of the model comparison), ``n_core``, the centre
+        (mean over the clustered jumps) ``centre_x0_m, centre_vx0_mps, centre_vy0_mps,
+        centre_y0_m`` — the model's start — and the SD (ddof 1) ``x0_sd_m, vx0_sd_mps``.
     n_clusters
         Number of clusters used.
     silhouette
-        Mean silhouette score (standardised space) per number of clusters tried; only the
-        chosen one when ``n_clusters`` was given.
+        Mean silhouette score (standardised space) per number of clusters tried: the
+        criterion that chose ``n_clusters`` (the highest; ties to the fewest clusters); only
+        the chosen one when ``n_clusters`` was given.
     seed
         ``random_state`` given to K-means.
     """
@@ -142,16 +145,20 @@ def cluster_landings(
     seed: int,
     k_range: tuple[int, int] = (2, 6),
 ) -> ClusterResult:
-    """K-means on standardised (x0, vx0) of the forward jumps, docs/model.md §7.
+    """K-means on standardised (x0, vx0) of the stable forward jumps, docs/model.md §7.
 
     Parameters
     ----------
     table
-        A landings table (``type``, ``x0_m``, ``vx0_mps``, ``vy0_mps``, ``y0_m`` columns); rows
-        whose ``type`` is not ``"forward"`` or whose x0/vx0 are not finite are left out.
+        A landings table (``type``, ``x0_m``, ``vx0_mps``, ``vy0_mps``, ``y0_m``,
+        ``observed_stable`` columns); rows whose ``type`` is not ``"forward"`` or whose
+        x0/vx0 are not finite are left out. The clusters are formed from the landings
+        observed stable (label 1): a landing with a recovery step is not a landing condition
+        the stable-landing model describes. The others are given the nearest centre in the
+        same standardised space and counted (``n_recovery``).
     n_clusters
         Number of clusters; ``None`` picks the one with the highest mean silhouette score among
-        ``k_range`` (inclusive, capped at n_jumps - 1).
+        ``k_range`` (inclusive, capped at the number of stable jumps - 1).
     k_range
         (smallest, largest) number of clusters tried when ``n_clusters`` is None.
     seed
@@ -164,37 +171,43 @@ def cluster_landings(
     from sklearn.cluster import KMeans
     from sklearn.metrics import silhouette_score
 
-    required = {"type", "x0_m", "vx0_mps", "vy0_mps", "y0_m"}
+    required = {"type", "x0_m", "vx0_mps", "vy0_mps", "y0_m", "observed_stable"}
     missing = required - set(table.columns)
     if missing:
         raise JumplabError(f"the landings table lacks columns {sorted(missing)}")
     rows = table.reset_index(drop=True).assign(row=np.arange(len(table)))
     ok = (rows["type"] == "forward") & np.isfinite(rows["x0_m"]) & np.isfinite(rows["vx0_mps"])
     jumps = rows[ok].reset_index(drop=True)
+    jumps["clustered"] = (jumps["observed_stable"].astype(float) == 1).to_numpy()
     points = jumps[["x0_m", "vx0_mps"]].to_numpy(float)
-    n = len(points)
-    sd = points.std(axis=0)
-    z = (points - points.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
+    fit_points = points[jumps["clustered"].to_numpy()]
+    n = len(fit_points)
+    mean = fit_points.mean(axis=0) if n else np.zeros(2)
+    sd = fit_points.std(axis=0) if n else np.ones(2)
+    scale = np.where(sd > 0, sd, 1.0)
+    z_fit = (fit_points - mean) / scale
 
-    def fit(k: int) -> np.ndarray:
-        return KMeans(n_clusters=k, n_init=10, random_state=seed).fit_predict(z)
+    def fit(k: int):
+        return KMeans(n_clusters=k, n_init=10, random_state=seed).fit(z_fit)
 
     if n_clusters is not None:
         if not 1 <= n_clusters <= n:
-            raise JumplabError(f"cannot make {n_clusters} clusters from {n} forward jumps")
-        labels = fit(n_clusters)
-        scores = {n_clusters: _silhouette(z, labels, silhouette_score)}
+            raise JumplabError(f"cannot make {n_clusters} clusters from {n} stable forward jumps")
+        model = fit(n_clusters)
+        scores = {n_clusters: _silhouette(z_fit, model.labels_, silhouette_score)}
     else:
         k_lo, k_hi = k_range[0], min(k_range[1], n - 1)
         if k_lo < 2 or k_hi < k_lo:
             raise JumplabError(
-                f"cannot choose between {k_range[0]}-{k_range[1]} clusters with {n} forward jumps"
+                f"cannot choose between {k_range[0]}-{k_range[1]} clusters with {n} stable "
+                "forward jumps"
             )
         fits = {k: fit(k) for k in range(k_lo, k_hi + 1)}
-        scores = {k: _silhouette(z, lab, silhouette_score) for k, lab in fits.items()}
+        scores = {k: _silhouette(z_fit, m.labels_, silhouette_score) for k, m in fits.items()}
         n_clusters = max(scores, key=lambda k: (scores[k], -k))
-        labels = fits[n_clusters]
-    jumps["cluster"] = _renumber(labels, points)
+        model = fits[n_clusters]
+    labels = model.predict((points - mean) / scale)
+    jumps["cluster"] = _renumber(labels, model.cluster_centers_ * scale + mean)
     return _summarise(jumps, n_clusters, scores, seed)
 
 
@@ -204,46 +217,47 @@ def _silhouette(z: np.ndarray, labels: np.ndarray, score) -> float:
     return float(score(z, labels))
 
 
-def _renumber(labels: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Cluster numbers ordered by increasing mean vx0, then mean x0 (stable across seeds)."""
-    uniq = np.unique(labels)
-    centres = np.array([points[labels == k].mean(axis=0) for k in uniq])
+def _renumber(labels: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Cluster numbers ordered by increasing centre vx0, then x0 (stable across seeds)."""
     order = np.lexsort((centres[:, 0], centres[:, 1]))
-    new = np.empty(len(uniq), dtype=int)
-    new[order] = np.arange(len(uniq))
-    return new[np.searchsorted(uniq, labels)]
+    new = np.empty(len(centres), dtype=int)
+    new[order] = np.arange(len(centres))
+    return new[labels]
 
 
 def _summarise(jumps: pd.DataFrame, n_clusters: int, scores, seed: int) -> ClusterResult:
     core = np.zeros(len(jumps), dtype=bool)
     summary = []
+    clustered = jumps["clustered"].to_numpy()
     for k in range(n_clusters):
-        member = (jumps["cluster"] == k).to_numpy()
+        assigned = (jumps["cluster"] == k).to_numpy()
+        member = assigned & clustered
         part = jumps[member]
         stats = {}
         inside = np.ones(member.sum(), dtype=bool)
         for col, name in (("x0_m", "x0"), ("vx0_mps", "vx0")):
             values = part[col].to_numpy(float)
-            mean = values.mean()
+            centre = values.mean()
             sd = values.std(ddof=1) if len(values) > 1 else 0.0
             unit = col.removeprefix(f"{name}_")
-            stats[f"{name}_mean_{unit}"] = mean
+            stats[f"centre_{col}"] = centre
             stats[f"{name}_sd_{unit}"] = sd
-            inside &= np.abs(values - mean) <= sd * (1 + CORE_TOLERANCE) + CORE_TOLERANCE * abs(
-                mean
-            )
+            slack = CORE_TOLERANCE * (sd + abs(centre))
+            inside &= np.abs(values - centre) <= sd + slack
         core[member] = inside
-        kept = part[inside]
         summary.append(
             {
                 "cluster": k,
-                "n_jumps": int(member.sum()),
+                "n_jumps": int(assigned.sum()),
+                "n_stable": int(member.sum()),
+                "n_recovery": int((assigned & ~clustered).sum()),
                 "n_core": int(inside.sum()),
-                **stats,
-                "core_x0_m": kept["x0_m"].mean(),
-                "core_vx0_mps": kept["vx0_mps"].mean(),
-                "core_vy0_mps": kept["vy0_mps"].mean(),
-                "core_y0_m": kept["y0_m"].mean(),
+                "centre_x0_m": stats["centre_x0_m"],
+                "centre_vx0_mps": stats["centre_vx0_mps"],
+                "centre_vy0_mps": part["vy0_mps"].mean(),
+                "centre_y0_m": part["y0_m"].mean(),
+                "x0_sd_m": stats["x0_sd_m"],
+                "vx0_sd_mps": stats["vx0_sd_mps"],
             }
         )
     jumps["core"] = core
@@ -289,11 +303,11 @@ def _cluster_curves(
         measured = {c: mean_sd(s)[:2] for c, s in stacks.items()}
         trajectory = simulate_landing(
             params,
-            float(cl["core_x0_m"]),
-            float(cl["core_vx0_mps"]),
+            float(cl["centre_x0_m"]),
+            float(cl["centre_vx0_mps"]),
             controller,
-            vy0_mps=float(cl["core_vy0_mps"]),
-            y0_m=float(cl["core_y0_m"]),
+            vy0_mps=float(cl["centre_vy0_mps"]),
+            y0_m=float(cl["centre_y0_m"]),
         )
         model_w = model_window(params, trajectory, time_s)
         model = _window_channels(model_w)
@@ -326,9 +340,9 @@ def compare_with_model(
     DataFrame
         ``cluster, n_jumps, rmse_x_m, rmse_y_m, rmse_vx_mps, rmse_vy_mps``: root mean square
         over the samples from touchdown to the horizon (where both curves exist) of the core
-        jumps' mean curve minus the model simulated from the core jumps' mean touchdown state
-        (x0, vx0, vy0, y0), CoM relative to the ankle. A cluster without core jumps has
-        ``n_jumps`` 0 and NaN RMSE.
+        jumps' mean curve minus the model simulated from the cluster centre (x0, vx0, vy0,
+        y0), CoM relative to the ankle; ``n_jumps`` = core jumps compared. A cluster without
+        core jumps has ``n_jumps`` 0 and NaN RMSE.
     """
     curves = {cc.cluster: cc for cc in _cluster_curves(cluster_result, windows, params, controller)}
     rows = []

@@ -248,7 +248,7 @@ def domain_boundaries_overlay(
     ranges
         ((x0_lo, x0_hi) m, (vx0_lo, vx0_hi) m/s), e.g. :func:`pipeline.classify.domain_ranges`.
     controllers
-        Laws; the first one's domain is shaded.
+        Laws; each one's domain is shaded, bounds on the grid edge drawn as clipped.
     n
         Grid points per axis.
 
@@ -257,7 +257,7 @@ def domain_boundaries_overlay(
     (figure, DataFrame)
         The DataFrame holds every law's bounds: ``controller, vx0_mps, lower_x0_m, upper_x0_m``.
     """
-    from pipeline.classify import domain_figure
+    from pipeline.domain_figure import domain_figure
     from pipeline.model.domain import stable_domain
 
     (x_lo, x_hi), (v_lo, v_hi) = ranges
@@ -267,7 +267,9 @@ def domain_boundaries_overlay(
     bounds = pd.concat(
         [d.boundaries.assign(controller=c) for c, d in domains.items()], ignore_index=True
     )[["controller", "vx0_mps", "lower_x0_m", "upper_x0_m"]]
-    fig = domain_figure(domains, title="Stable-domain bounds of the control laws (model)")
+    fig = domain_figure(
+        list(domains.values()), params, title="Stable-domain bounds of the control laws (model)"
+    )
     return fig, bounds
 
 

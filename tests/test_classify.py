@@ -6,9 +6,9 @@ import pytest
 
 from pipeline.classify import (
     METRIC_COLUMNS,
+    classification_figure,
     classification_metrics,
     classify_landings,
-    domain_figure,
     domain_ranges,
     subject_domain,
 )
@@ -16,6 +16,7 @@ from pipeline.errors import JumplabError
 from pipeline.model.domain import verdicts
 from pipeline.model.params import ModelParams
 from pipeline.model.simulate import simulate_landing
+from pipeline.stats import wilson_interval
 
 PARAMS = ModelParams.for_table1_subject(1)
 
@@ -44,13 +45,10 @@ def forward_table(n_per_condition=12, conditions=("none", "buffer"), seed=0):
 
 
 def with_reference_labels(table):
-    """observed_stable = the reference (DOP853) model's verdict of each landing."""
+    """observed_stable = the reference (DOP853) model's verdict of each landing at the
+    subject's reference vy0 (the state the classification uses)."""
     labels = [
-        int(
-            simulate_landing(
-                PARAMS, row.x0_m, row.vx0_mps, row.condition, vy0_mps=row.vy0_mps
-            ).stable
-        )
+        int(simulate_landing(PARAMS, row.x0_m, row.vx0_mps, row.condition).stable)
         for row in table.itertuples()
     ]
     return table.assign(observed_stable=labels)
@@ -123,6 +121,9 @@ def test_metrics_match_a_hand_counted_confusion_matrix():
         n = tp + fp + tn + fn
         assert row["n"] == n
         assert row["accuracy"] == pytest.approx((tp + tn) / n)
+        assert row["positive"] == "unstable"
+        assert (row["accuracy_low"], row["accuracy_high"]) == wilson_interval(tp + tn, n)
+        assert row["n_subjects"] == len({s for s, p in zip(subject, pick, strict=True) if p})
         recalls = [
             r
             for r in (tp / (tp + fn) if tp + fn else None, tn / (tn + fp) if tn + fp else None)
@@ -153,19 +154,52 @@ def test_subject_domain_spans_the_data_and_matches_point_verdicts():
     assert set(domains) == {"none", "buffer"}
     for controller, dom in domains.items():
         assert dom.stable.shape == (15, 15)
-        assert dom.x0_m[0] == pytest.approx(x_lo) and dom.vx0_mps[-1] == pytest.approx(v_hi)
+        # the x0 grid starts at the data range and grows until no bound is on its edge
+        assert dom.x0_m[0] <= x_lo + 1e-12 and dom.x0_m[-1] >= x_hi - 1e-12
+        assert dom.vx0_mps[-1] == pytest.approx(v_hi)
+        b = dom.boundaries
+        reach = 0.6 * PARAMS.touchdown_height_m
+        assert not (b["lower_clipped"] & (dom.x0_m[0] > -reach + 1e-9)).any()
+        assert not (b["upper_clipped"] & (dom.x0_m[-1] < reach - 1e-9)).any()
         gx, gv = np.meshgrid(dom.x0_m, dom.vx0_mps)
         np.testing.assert_array_equal(dom.stable, verdicts(PARAMS, controller, gx, gv))
         assert dom.stable.any() and not dom.stable.all()
 
 
-def test_domain_figure(tmp_path, labelled):
+def test_landings_inside_the_shaded_domain_are_predicted_stable(tmp_path, labelled):
+    """On the figure's own data: each plotted landing that lies inside the shaded stable area
+    of its panel (with a grid cell of margin, as the shading interpolates between grid points)
+    is drawn as predicted stable (green), and each one outside as predicted unstable."""
+    from matplotlib.colors import to_rgba
+
     from pipeline.figures import save
 
-    domains = subject_domain(PARAMS, labelled, ("none", "buffer"), n=11, margin=0.2)
-    fig = domain_figure(domains, labelled)
-    ax = fig.axes[0]
-    assert ax.get_xlabel().endswith("(m)") and ax.get_ylabel().endswith("(m/s)")
-    texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "bounds (buffer)" in texts and any("observed unstable" in t for t in texts)
-    assert save(fig, tmp_path / "domain.png").stat().st_size > 10_000
+    table = classify_landings(PARAMS, labelled)
+    domains = subject_domain(PARAMS, table, ("none", "buffer"), n=41, margin=0.2)
+    fig = classification_figure(domains, table)
+    green, red = to_rgba("tab:green"), to_rgba("tab:red")
+    checked = {"inside": 0, "outside": 0}
+    for ax, condition in zip(fig.axes, ("none", "buffer"), strict=True):
+        assert ax.get_xlabel() == "x0: CoM − ankle at touchdown (m)"
+        assert ax.get_ylabel().endswith("(m/s)")
+        dom = domains[condition]
+        dx, dv = np.diff(dom.x0_m[:2])[0], np.diff(dom.vx0_mps[:2])[0]
+        shaded = [p for c in ax.collections if hasattr(c, "levels") for p in c.get_paths()]
+        assert shaded
+
+        for coll in ax.collections:
+            if hasattr(coll, "levels"):
+                continue
+            colour = tuple(coll.get_facecolor()[0]) if len(coll.get_facecolor()) else None
+            colour = colour or tuple(coll.get_edgecolor()[0])
+            for x, v in coll.get_offsets():
+                ring = [(x + a * dx, v + b * dv) for a in (-1, 0, 1) for b in (-1, 0, 1)]
+                flags = [any(p.contains_point(q) for p in shaded) for q in ring]
+                if all(flags):
+                    assert colour == green, (condition, x, v)
+                    checked["inside"] += 1
+                elif not any(flags):
+                    assert colour == red, (condition, x, v)
+                    checked["outside"] += 1
+    assert checked["inside"] >= 5 and checked["outside"] >= 5, checked
+    assert save(fig, tmp_path / "classify.png").stat().st_size > 10_000

@@ -19,7 +19,7 @@ PARAMS = ModelParams.for_table1_subject(1)
 WINDOW_TIME = np.round(np.arange(-0.2, 2.0 + 1e-9, 0.01) * 100) / 100
 
 
-def landing_table(x0, vx0, *, vy0=-1.0, y0=None, types=None):
+def landing_table(x0, vx0, *, vy0=-1.0, y0=None, types=None, stable=1):
     n = len(x0)
     return pd.DataFrame(
         {
@@ -32,6 +32,7 @@ def landing_table(x0, vx0, *, vy0=-1.0, y0=None, types=None):
             "y0_m": np.broadcast_to(PARAMS.touchdown_height_m if y0 is None else y0, n).astype(
                 float
             ),
+            "observed_stable": np.broadcast_to(stable, n),
         }
     )
 
@@ -76,7 +77,7 @@ def test_separated_blobs_recovered_exactly_with_silhouette_choice():
     summary = result.summary.set_index("cluster")
     for k in range(len(centres)):
         member = points[truth == k]
-        assert summary.loc[k, "x0_mean_m"] == pytest.approx(member[:, 0].mean())
+        assert summary.loc[k, "centre_x0_m"] == pytest.approx(member[:, 0].mean())
         assert summary.loc[k, "vx0_sd_mps"] == pytest.approx(member[:, 1].std(ddof=1))
         assert summary.loc[k, "n_jumps"] == 12
 
@@ -95,7 +96,46 @@ def test_core_jumps_are_within_one_sd_on_both_axes():
         assert 0 < expected.sum() < len(member)
         row = result.summary.set_index("cluster").loc[k]
         assert row["n_core"] == expected.sum()
-        assert row["core_x0_m"] == pytest.approx(member[expected, 0].mean())
+        assert row["centre_x0_m"] == pytest.approx(member[:, 0].mean())
+
+
+def test_landings_with_a_recovery_step_are_assigned_not_clustered_and_counted():
+    centres = [(-0.05, 0.4), (-0.1, 0.8), (-0.15, 1.2)]
+    points, truth = blobs(centres, 10, (0.01, 0.03), seed=4)
+    # three landings 3 cm ahead of their cluster centre, observed unstable (a recovery step)
+    extra = np.array([[-0.02, 0.4], [-0.07, 0.8], [-0.12, 1.2]])
+    x0 = np.r_[points[:, 0], extra[:, 0]]
+    vx0 = np.r_[points[:, 1], extra[:, 1]]
+    stable = np.r_[np.ones(len(points), int), np.zeros(3, int)]
+    result = cluster_landings(landing_table(x0, vx0, stable=stable), n_clusters=None, seed=0)
+    assert result.n_clusters == 3
+    table = result.table
+    np.testing.assert_array_equal(table.loc[table["clustered"], "cluster"], truth)
+    assert list(table.loc[~table["clustered"], "cluster"]) == [0, 1, 2]
+    assert not table.loc[~table["clustered"], "core"].any()
+    summary = result.summary.set_index("cluster")
+    assert list(summary["n_recovery"]) == [1, 1, 1]
+    assert list(summary["n_stable"]) == [10, 10, 10]
+    assert list(summary["n_jumps"]) == [11, 11, 11]
+    for k in range(3):  # the centre is the mean of the stable members only
+        assert summary.loc[k, "centre_x0_m"] == pytest.approx(points[truth == k, 0].mean())
+
+
+def test_cluster_scatter_figure(tmp_path):
+    from pipeline.clusters_figure import cluster_scatter_figure
+    from pipeline.figures import save
+    from pipeline.model.domain import stable_domain
+
+    points, _ = blobs([(-0.05, 0.4), (-0.1, 0.8), (-0.15, 1.2)], 8, (0.01, 0.03), seed=5)
+    result = cluster_landings(landing_table(points[:, 0], points[:, 1]), n_clusters=None, seed=0)
+    dom = stable_domain(PARAMS, "none", np.linspace(-0.4, 0.3, 15), np.linspace(0, 1.4, 8))
+    fig = cluster_scatter_figure(result, dom)
+    left, right = fig.axes[:2]
+    assert left.get_xlabel() == "number of clusters K"
+    assert right.get_xlabel().endswith("(m)") and right.get_ylabel().endswith("(m/s)")
+    texts = [t.get_text() for t in right.get_legend().get_texts()]
+    assert "cluster centre" in texts and sum(t.startswith("cluster ") for t in texts) >= 3
+    assert save(fig, tmp_path / "scatter.png").stat().st_size > 10_000
 
 
 def test_only_finite_forward_jumps_are_clustered_and_rows_point_back():

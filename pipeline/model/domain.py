@@ -8,7 +8,8 @@ Boundaries: for each vx0 the lower and upper stable x0 are the outermost stable 
 refined by bisection against their unstable outer neighbours (``refine_steps`` halvings of the
 grid spacing, all rows in one batch call per halving). A bound that lies on the grid edge (the
 stable set reaches the edge) is reported as the edge value and is not refined; a row with no
-stable point has NaN bounds. Stable points between the bounds need not all be stable (the
+stable point has NaN bounds. ``lower_clipped`` / ``upper_clipped`` say which bounds lie on the
+grid edge: there the true bound is beyond the grid, and a figure must not draw it as a bound. Stable points between the bounds need not all be stable (the
 verdict of every grid point is in ``StableDomain.stable``).
 """
 
@@ -28,7 +29,8 @@ ENGINES = ("batch", "reference")
 @dataclass(frozen=True)
 class StableDomain:
     """Verdicts on a grid: ``stable[i, j]`` for ``vx0_mps[i]``, ``x0_m[j]`` (m/s, m), and the
-    per-vx0 ``boundaries`` (DataFrame ``vx0_mps, lower_x0_m, upper_x0_m``)."""
+    per-vx0 ``boundaries`` (DataFrame ``vx0_mps, lower_x0_m, upper_x0_m, lower_clipped,
+    upper_clipped``; a clipped bound is the grid edge, the true bound lies beyond it)."""
 
     controller: str
     x0_m: np.ndarray
@@ -113,6 +115,8 @@ def stable_domain(
 
     lower = np.full(vx0.size, np.nan)
     upper = np.full(vx0.size, np.nan)
+    lower_clipped = np.zeros(vx0.size, dtype=bool)
+    upper_clipped = np.zeros(vx0.size, dtype=bool)
     # brackets (stable x, unstable x) for bounds strictly inside the grid
     rows, inside, outside, which = [], [], [], []
     for i in range(vx0.size):
@@ -121,6 +125,7 @@ def stable_domain(
             continue
         first, last = idx[0], idx[-1]
         lower[i], upper[i] = x0[first], x0[last]
+        lower_clipped[i], upper_clipped[i] = first == 0, last == x0.size - 1
         if first > 0:
             rows.append(i), inside.append(x0[first]), outside.append(x0[first - 1])
             which.append(0)
@@ -141,5 +146,13 @@ def stable_domain(
                 lower[row] = value
             else:
                 upper[row] = value
-    boundaries = pd.DataFrame({"vx0_mps": vx0, "lower_x0_m": lower, "upper_x0_m": upper})
+    boundaries = pd.DataFrame(
+        {
+            "vx0_mps": vx0,
+            "lower_x0_m": lower,
+            "upper_x0_m": upper,
+            "lower_clipped": lower_clipped,
+            "upper_clipped": upper_clipped,
+        }
+    )
     return StableDomain(controller, x0, vx0, stable, boundaries)

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from pipeline.engine.declare import Param, StageSkipped
 from pipeline.model.controllers import CONTROLLERS
-from pipeline.stages.common import landings_of, subject_params, subject_units
+from pipeline.stages.common import Figure, landings_of, save_figure, subject_params, subject_units
 
 if TYPE_CHECKING:
     from pipeline.model.domain import StableDomain
@@ -22,12 +22,18 @@ PARAMS = {
     "margin": Param(0.2, "grid margin beyond the landings, as a fraction of their span"),
 }
 
+CAPTION = (
+    "Stable domains of the landing model per control law at the subject's reference vy0 and "
+    "y0 (paper Fig. 5, 8); dotted: the grid edge where a bound lies beyond the grid."
+)
+
 
 @dataclass(frozen=True)
 class DomainResult:
     """Per subject and control law, the stable domain over (x0, vx0)."""
 
     by_subject: dict[str, dict[str, StableDomain]]
+    figures: tuple[Figure, ...]
 
 
 RESULT = DomainResult
@@ -38,9 +44,10 @@ def run(inputs: dict, params: dict, out: Path) -> DomainResult:
     import pandas as pd
 
     from pipeline.classify import subject_domain
+    from pipeline.domain_figure import domain_figure
     from pipeline.io.atomic import write_csv
 
-    domains, grids, bounds = {}, [], []
+    domains, grids, bounds, figures = {}, [], [], []
     for subject_id in inputs["study"].subjects:
         mp = subject_params(inputs, subject_id)
         table, _ = landings_of(subject_units(inputs, subject_id), "forward")
@@ -50,6 +57,10 @@ def run(inputs: dict, params: dict, out: Path) -> DomainResult:
             mp, table, tuple(params["controllers"]), n=params["grid_n"], margin=params["margin"]
         )
         domains[subject_id] = doms
+        fig = domain_figure(list(doms.values()), mp, title=f"Subject {subject_id}")
+        figures.append(
+            save_figure(fig, out, f"domain_{subject_id}.png", f"{CAPTION} [{subject_id}]")
+        )
         for law, d in doms.items():
             xx, vv = (a.ravel() for a in np.meshgrid(d.x0_m, d.vx0_mps))
             grids.append(
@@ -68,4 +79,4 @@ def run(inputs: dict, params: dict, out: Path) -> DomainResult:
         raise StageSkipped("no subject has fitted parameters and forward jumps")
     write_csv(out / "domain.csv", pd.concat(grids, ignore_index=True))
     write_csv(out / "boundaries.csv", pd.concat(bounds, ignore_index=True))
-    return DomainResult(domains)
+    return DomainResult(domains, tuple(sorted(figures)))

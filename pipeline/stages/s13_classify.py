@@ -14,7 +14,11 @@ if TYPE_CHECKING:
 
 TITLE = "Stability classification (Fig. 5, 11)"
 NEEDS = ("stiffness", "domain")
-CAPTION = "Stable domain of the landing model with the observed landings (paper Fig. 5, 11)."
+CAPTION = (
+    "Observed landings over the stable domain of their condition's control law, computed at the "
+    "subject's reference vy0 and y0 — the domain each landing is classified against (marker: "
+    "observed; colour: predicted; paper Fig. 5, 11)."
+)
 
 
 @dataclass(frozen=True)
@@ -32,7 +36,11 @@ RESULT = ClassifyResult
 def run(inputs: dict, params: dict, out: Path) -> ClassifyResult:
     import pandas as pd
 
-    from pipeline.classify import classification_metrics, classify_landings, domain_figure
+    from pipeline.classify import (
+        classification_figure,
+        classification_metrics,
+        classify_landings,
+    )
     from pipeline.io.atomic import write_csv
 
     tables, figures = [], []
@@ -41,9 +49,9 @@ def run(inputs: dict, params: dict, out: Path) -> ClassifyResult:
         table, _ = landings_of(subject_units(inputs, subject_id))
         table = classify_landings(mp, table)
         tables.append(table)
-        fig = domain_figure(doms, table[table["type"] == "forward"], title=f"Subject {subject_id}")
+        fig = classification_figure(doms, table, title=f"Subject {subject_id}")
         figures.append(
-            save_figure(fig, out, f"domain_{subject_id}.png", f"{CAPTION} [{subject_id}]")
+            save_figure(fig, out, f"classify_{subject_id}.png", f"{CAPTION} [{subject_id}]")
         )
     if not tables:
         raise StageSkipped("no stable domain was computed")

@@ -11,7 +11,22 @@ TITLE = "Study report"
 WANTS = ("stiffness", "clusters", "domain", "classify", "control", "torques")
 TABLES = (  # (stage, result attribute, title, caption)
     ("stiffness", "table", "Table 1: leg stiffness", "k1 (N/m), k2 (N·m/rad), R²."),
-    ("classify", "metrics", "Classification", "Predicted vs observed labels."),
+    (
+        "clusters",
+        "centres",
+        "Landing clusters",
+        "Per subject and cluster: jumps assigned, stable (clustered), with a recovery step (not "
+        "compared), core; centre x0 (m), vx0, vy0 (m/s), y0 (m); RMSE of the core mean against "
+        "the model simulated from the centre (m, m/s).",
+    ),
+    (
+        "classify",
+        "metrics",
+        "Classification",
+        "Predicted vs observed stability, positive class = unstable: confusion counts tp/fp/tn/fn, "
+        "accuracy with Wilson 95 % interval over landings (unit of analysis: the landing; a "
+        "subject's landings are not independent subjects), per condition and per subject.",
+    ),
     ("control", "settling", "Settling time", "Mean |vx| below 0.05 m/s, per condition."),
     (
         "torques",

@@ -5,12 +5,17 @@ Paper protocol (docs/model.md §9): per subject 20 vertical jumps (stiffness) an
 
 - vertical jumps: x0 ~ N(0.03, 0.01) m (the standing CoM offset), vx0 ~ N(0, 0.03) m/s, the feet
   landing within about 1 cm of where they took off;
-- forward jumps, one plan per subject shared by every condition (:func:`forward_plan`):
-  vx0 ~ U(0.2, 1.2) m/s; for each vx0 the model's stable band of x0
+- forward jumps, one plan per subject shared by every condition (:func:`forward_plan`), aimed
+  at target distances marked on the belt (``DEFAULT_TARGETS_M`` = 0.20, 0.35, 0.50 m, in
+  rotation: jump i aims at target i mod k). A target distance d is the distance between the
+  take-off and the landing ankle position, ``d = takeoff_x + vx0 * flight - x0``. The aim is
+  the vx0 at which a jump landing in the middle of the model's stable band of x0
   ``[lower(vx0), upper(vx0)]`` (the stable domain of the subject's nominal ModelParams without
-  control, :func:`pipeline.model.domain.stable_domain`) is stretched:
-  ``x0 = lower + s (upper - lower)`` with ``s ~ U(-0.16, 1.16)``, so about a fifth of the
-  landings fall outside the model's domain; the virtual human's CoP is held at the heel for the
+  control, :func:`pipeline.model.domain.stable_domain`) with the mean take-off offset and the
+  nominal flight covers d (:func:`aimed_vx0`); the human scatters around it:
+  ``vx0 ~ N(aim, 0.05 m/s)`` and ``x0 = lower + s (upper - lower)`` with ``s ~ N(0.5, 0.35)``,
+  so about a seventh of the landings fall outside the model's domain; the truth records each
+  jump's target and the distance flown. The virtual human's CoP is held at the heel for the
   first tens of ms and is noisy (:func:`pipeline.synth.trial.human_cop_law`), so its outcome and
   the model's verdict do not always agree (how often: docs/validation.md "Virtual sessions");
 - every jump: vy0 ~ N(params.vy0, 0.08) m/s, touchdown r0 ~ N(params.touchdown_height, 4 mm)
@@ -37,10 +42,19 @@ COP_OFFSET_SD_M = 0.004
 STEP_LENGTH_M = (0.15, 0.40)
 VERTICAL_X0_SD_M = 0.01
 VERTICAL_VX0_SD_MPS = 0.03
-FORWARD_VX0_MPS = (0.2, 1.2)
-FORWARD_STRETCH = (-0.16, 1.16)
-DOMAIN_GRID_X0_M = np.arange(-0.40, 0.30001, 0.005)
-DOMAIN_GRID_VX0_MPS = np.arange(0.0, 1.40001, 0.05)
+DEFAULT_TARGETS_M = (0.20, 0.40, 0.60)
+"""Forward-jump target distances (m, take-off to landing ankle position), as labs mark them."""
+TAKEOFF_X_M = (0.05, 0.15)
+"""Range of the forward take-off CoM–ankle offset (m), drawn uniformly."""
+FORWARD_VX0_SD_MPS = 0.04
+FORWARD_BAND_POSITION = (0.5, 0.12)
+"""Mean and SD of s in ``x0 = lower + s (upper - lower)`` of a well-judged jump (module doc)."""
+MISJUDGED_SHARE = 0.2
+MISJUDGED_OVERSHOOT = (0.02, 0.30)
+"""A misjudged jump lands with the CoM this far (fraction of the band width) ahead of the
+band's upper bound."""
+DOMAIN_GRID_X0_M = np.arange(-0.60, 0.30001, 0.005)
+DOMAIN_GRID_VX0_MPS = np.arange(0.0, 2.00001, 0.05)
 
 
 def domain_band(params, controller: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -60,12 +74,34 @@ PLAN_STREAM = 1_000_003
 """Seed-sequence entry of a subject's shared forward-jump plan (sessions use their index)."""
 
 
-def forward_plan(subject, condition: str, n: int, seed: int) -> list[JumpPlan]:
+def aimed_vx0(params, band, target_m: float) -> float:
+    """The vx0 (m/s) aimed at for a target distance ``target_m`` (m), module docstring.
+
+    Solves ``d(vx0) = mean take-off offset + vx0 * nominal flight - centre of the stable band``
+    on the band's vx0 grid (``d`` increases with vx0: the band moves back as vx0 grows).
+    """
+    vx_b, lo_b, hi_b = band
+    ok = np.isfinite(lo_b) & np.isfinite(hi_b)
+    flight = -2 * params.vy0_mps / GRAVITY_MPS2
+    distance = np.mean(TAKEOFF_X_M) + vx_b[ok] * flight - 0.5 * (lo_b[ok] + hi_b[ok])
+    if not np.all(np.diff(distance) > 0):
+        raise ValueError("the jump distance does not grow with vx0 over the stable band")
+    if not distance[0] <= target_m <= distance[-1]:
+        raise ValueError(
+            f"target {target_m:g} m is outside the reachable {distance[0]:.2f}-"
+            f"{distance[-1]:.2f} m of the stable band"
+        )
+    return float(np.interp(target_m, distance, vx_b[ok]))
+
+
+def forward_plan(
+    subject, condition: str, n: int, seed: int, targets_m=DEFAULT_TARGETS_M
+) -> list[JumpPlan]:
     """The first ``n`` jumps of the subject's one forward-jump plan, flown under ``condition``.
 
-    Every condition's session lands the same planned jumps (same touchdown state, CoP law and
-    recovery), drawn once per subject and seed from the model's uncontrolled stable band, so
-    that conditions differ only by the control (and the subject's response to it).
+    Every condition's session lands the same planned jumps (same target, touchdown state, CoP
+    law and recovery), drawn once per subject and seed around the targets ``targets_m`` (m),
+    so that conditions differ only by the control (and the subject's response to it).
     """
     from dataclasses import replace
 
@@ -73,7 +109,7 @@ def forward_plan(subject, condition: str, n: int, seed: int) -> list[JumpPlan]:
 
     rng = np.random.default_rng([seed, subject.number, PLAN_STREAM])
     band = domain_band(subject.params, NO_CONTROL)
-    plans = plan_jumps(subject, "forward", NO_CONTROL, n, rng, band)
+    plans = plan_jumps(subject, "forward", NO_CONTROL, n, rng, band, tuple(targets_m))
     return [replace(p, condition=condition) for p in plans]
 
 
@@ -84,31 +120,40 @@ def plan_jumps(
     n: int,
     rng: np.random.Generator,
     band: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    targets_m: tuple[float, ...] = DEFAULT_TARGETS_M,
 ) -> list[JumpPlan]:
-    """Draw ``n`` jumps of ``kind`` ("vertical" | "forward") under ``condition`` (see module)."""
+    """Draw ``n`` jumps of ``kind`` ("vertical" | "forward") under ``condition`` (see module);
+    forward jumps need the stable ``band`` and aim at ``targets_m`` (m) in rotation."""
     p = subject.params
     plans = []
+    aims = [aimed_vx0(p, band, t) for t in targets_m] if kind == "forward" else []
     reach = subject.max_reach_m - 0.003
     for i in range(n):
         vy0 = min(float(rng.normal(p.vy0_mps, 0.08)), -0.6)
         r0 = min(float(rng.normal(p.touchdown_height_m, 0.004)), reach)
+        target = math.nan
         if kind == "vertical":
             x0 = float(rng.normal(subject.stand_x_m, VERTICAL_X0_SD_M))
             vx0 = float(rng.normal(0.0, VERTICAL_VX0_SD_MPS))
         else:
             vx_b, lo_b, hi_b = band
             ok = np.isfinite(lo_b) & np.isfinite(hi_b)
-            vx0 = float(rng.uniform(*FORWARD_VX0_MPS))
+            target = float(targets_m[i % len(targets_m)])
+            vx0 = float(rng.normal(aims[i % len(aims)], FORWARD_VX0_SD_MPS))
             lo = float(np.interp(vx0, vx_b[ok], lo_b[ok]))
             hi = float(np.interp(vx0, vx_b[ok], hi_b[ok]))
-            x0 = lo + float(rng.uniform(*FORWARD_STRETCH)) * (hi - lo)
+            if rng.random() < MISJUDGED_SHARE:
+                where = 1.0 + float(rng.uniform(*MISJUDGED_OVERSHOOT))
+            else:
+                where = float(rng.normal(*FORWARD_BAND_POSITION))
+            x0 = lo + where * (hi - lo)
         x0 = float(np.clip(x0, -0.6 * r0, 0.6 * r0))
         y0 = math.sqrt(r0**2 - x0**2)
         flight = -2 * vy0 / GRAVITY_MPS2
         if kind == "vertical":
             takeoff_x = x0 - vx0 * flight + float(rng.normal(0.0, 0.005))
         else:
-            takeoff_x = float(rng.uniform(0.05, 0.15))
+            takeoff_x = float(rng.uniform(*TAKEOFF_X_M))
         takeoff_x = float(
             np.clip(takeoff_x, -math.sqrt(reach**2 - y0**2), math.sqrt(reach**2 - y0**2))
         )
@@ -118,6 +163,7 @@ def plan_jumps(
             JumpPlan(
                 index=i + 1,
                 kind=kind,
+                target_m=target,
                 condition=condition,
                 quiet_s=float(rng.uniform(3.0, 5.0)),
                 countermovement_s=float(rng.uniform(0.7, 0.9)),

@@ -9,7 +9,8 @@ Layout (docs/interfaces.md "Manifests")::
     S<i>/<session>/kinect.json.gz           (or kinect.json)  Azure Kinect offline_processor JSON
     S<i>/<session>/insoles.txt              Moticon text export
     S<i>/<session>/belt.csv                 treadmill log (Kinect clock)
-    S<i>/<session>/truth/jumps.csv          per jump: times on both clocks, touchdown state, labels
+    S<i>/<session>/truth/jumps.csv          per jump: target and distance flown, times on both clocks,
+                                            touchdown state, labels
     S<i>/<session>/truth/session.json       clocks, camera pose, insole gains, subject constants
     S<i>/<session>/truth/com.csv            per Kinect frame: the true (de Leva) CoM, lab frame
     S<i>/<session>_mcap/session.json        the same recording as one MCAP file (not in
@@ -36,12 +37,13 @@ import numpy as np
 from pipeline.constants import GRAVITY_MPS2
 from pipeline.io.atomic import write_csv, write_text
 from pipeline.model.controllers import NO_CONTROL
+from pipeline.synth.protocol import DEFAULT_TARGETS_M
 
 STUDY_DATE = "2026-05-04"
 DEFAULT_BELT_RESPONSE = 1.0
 """R of the virtual human's response to belt control (:func:`pipeline.synth.trial.landing_params`)."""
 TRUTH_COLUMNS = (
-    "jump", "type", "condition", "takeoff_kinect_s", "touchdown_kinect_s", "takeoff_insole_s",
+    "jump", "type", "condition", "target_m", "distance_m", "takeoff_kinect_s", "touchdown_kinect_s", "takeoff_insole_s",
     "touchdown_insole_s", "flight_s", "jump_height_m", "x0_m", "vx0_mps", "vy0_mps", "r0_m",
     "y0_m", "observed_stable", "model_stable", "outcome", "step_foot", "arms_moved",
     "recovery_onset_s", "peak_knee_extensor_Nm", "peak_ankle_plantarflexor_Nm",
@@ -62,6 +64,7 @@ class SessionSpec:
     n_jumps: int
     imu: bool
     belt_response: float = DEFAULT_BELT_RESPONSE
+    targets_m: tuple[float, ...] = DEFAULT_TARGETS_M
 
 
 def session_specs(
@@ -70,8 +73,9 @@ def session_specs(
     forward: int,
     conditions: list[str],
     belt_response: float = DEFAULT_BELT_RESPONSE,
+    targets_m: tuple[float, ...] = DEFAULT_TARGETS_M,
 ) -> list[SessionSpec]:
-    """The sessions of one subject (module docstring)."""
+    """The sessions of one subject (module docstring); forward jumps aim at ``targets_m`` (m)."""
     specs = []
     if vertical > 0:
         specs.append(SessionSpec(subject, 0, "vertical", "vertical", NO_CONTROL, vertical, True))
@@ -82,7 +86,15 @@ def session_specs(
             imu = i < k - 1 or k == 1
             specs.append(
                 SessionSpec(
-                    subject, i + 1, f"forward_{cond}", "forward", cond, n, imu, belt_response
+                    subject,
+                    i + 1,
+                    f"forward_{cond}",
+                    "forward",
+                    cond,
+                    n,
+                    imu,
+                    belt_response,
+                    tuple(targets_m),
                 )
             )
     return specs
@@ -121,7 +133,7 @@ def generate_session(
     subj = subject or VirtualSubject.from_table1(spec.subject)
     rng = np.random.default_rng([seed, spec.subject, spec.index])
     if spec.kind == "forward":
-        plans = forward_plan(subj, spec.condition, spec.n_jumps, seed)
+        plans = forward_plan(subj, spec.condition, spec.n_jumps, seed, spec.targets_m)
     else:
         plans = plan_jumps(subj, spec.kind, spec.condition, spec.n_jumps, rng)
     timeline = build_timeline(subj, plans, rng, belt_response=spec.belt_response)
@@ -176,6 +188,8 @@ def _jumps_table(subject, spec: SessionSpec, timeline, clocks):
                 "jump": j.plan.index,
                 "type": j.plan.kind,
                 "condition": j.plan.condition,
+                "target_m": j.plan.target_m,
+                "distance_m": j.plan.takeoff_x_m + j.plan.vx0_mps * j.flight_s - j.plan.x0_m,
                 "takeoff_kinect_s": to_k,
                 "touchdown_kinect_s": td_k,
                 "takeoff_insole_s": float(clocks.insole_from_kinect(to_k)),
@@ -336,6 +350,7 @@ def write_study(
     mcap: bool = True,
     insole_rate_hz: float = 50.0,
     belt_response: float = DEFAULT_BELT_RESPONSE,
+    targets_m: tuple[float, ...] = DEFAULT_TARGETS_M,
     progress=None,
 ) -> Path:
     """Generate and write a whole study (module docstring); returns the ``study.toml`` path.
@@ -354,7 +369,9 @@ def write_study(
         write_text(out / subj.id / "subject.json", _dumps(subj.manifest()))
         write_text(out / subj.id / "truth" / "subject.json", _dumps(subj.truth()))
         names, forward_jumps = [], []
-        for spec in session_specs(number, vertical, forward, list(conditions), belt_response):
+        for spec in session_specs(
+            number, vertical, forward, list(conditions), belt_response, tuple(targets_m)
+        ):
             gen = generate_session(spec, seed=seed, insole_rate_hz=insole_rate_hz, subject=subj)
             write_session(out / subj.id / spec.name, gen, kinect_gzip=kinect_gzip, mcap=mcap)
             names.append(f"{subj.id}/{spec.name}")

@@ -57,6 +57,7 @@ class JumpPlan:
 
     index: int
     kind: str  # "vertical" | "forward"
+    target_m: float  # forward: the aimed distance, take-off to landing ankle (m); NaN vertical
     condition: str  # a control law of pipeline.model.controllers.CONTROLLERS
     quiet_s: float
     countermovement_s: float

@@ -24,7 +24,18 @@ def test_domain_writes_three_files(tmp_path, params_file):
     assert list(grid.columns) == ["controller", "x0_m", "vx0_mps", "stable"]
     assert len(grid) == 2 * 13 * 4 and set(grid.stable) == {0, 1}
     bounds = pd.read_csv(out / "boundaries.csv")
-    assert list(bounds.columns) == ["controller", "vx0_mps", "lower_x0_m", "upper_x0_m"]
+    assert list(bounds.columns) == [
+        "controller",
+        "vx0_mps",
+        "lower_x0_m",
+        "upper_x0_m",
+        "lower_clipped",
+        "upper_clipped",
+    ]
+    # the -0.3..0.3 m grid holds every bound of these rows: a clipped bound is the grid edge
+    edge = bounds["upper_x0_m"].isin([-0.3, 0.3]) | bounds["lower_x0_m"].isin([-0.3, 0.3])
+    clipped = bounds["lower_clipped"] | bounds["upper_clipped"]
+    assert (edge == clipped).all()
     assert list(bounds.controller.unique()) == ["none", "buffer"] and len(bounds) == 8
     assert (out / "domain.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # one controller: no controller column
