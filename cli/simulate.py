@@ -43,7 +43,7 @@ def _targets(value: str, subjects: list[int]) -> tuple[float, ...]:
     """Target distances (m) from ``--targets``; each must be reachable by every subject."""
     from pipeline.errors import JumplabError
     from pipeline.model.controllers import NO_CONTROL
-    from pipeline.synth.protocol import aimed_vx0, domain_band
+    from pipeline.synth.protocol import REACH_MARGIN_M, aimed_vx0, domain_band
     from pipeline.synth.subject import VirtualSubject
 
     try:
@@ -56,11 +56,11 @@ def _targets(value: str, subjects: list[int]) -> tuple[float, ...]:
             where="option --targets",
         )
     for number in subjects:
-        params = VirtualSubject.from_table1(number).params
-        band = domain_band(params, NO_CONTROL)
+        subject = VirtualSubject.from_table1(number)
+        band = domain_band(subject.params, NO_CONTROL)
         for target in items:
             try:
-                aimed_vx0(params, band, target)
+                aimed_vx0(subject.params, band, target, subject.max_reach_m - REACH_MARGIN_M)
             except ValueError as err:
                 raise JumplabError(f"subject {number}: {err}", where="option --targets") from None
     return items

@@ -44,6 +44,10 @@ VERTICAL_X0_SD_M = 0.01
 VERTICAL_VX0_SD_MPS = 0.03
 DEFAULT_TARGETS_M = (0.20, 0.40, 0.60)
 """Forward-jump target distances (m, take-off to landing ankle position), as labs mark them."""
+R0_SD_M = 0.004
+"""SD of the touchdown leg length around the subject's touchdown height (m)."""
+REACH_MARGIN_M = 0.003
+"""The touchdown leg length stays this far under the straight-leg reach (m)."""
 TAKEOFF_X_M = (0.05, 0.15)
 """Range of the forward take-off CoM–ankle offset (m), drawn uniformly."""
 FORWARD_VX0_SD_MPS = 0.04
@@ -74,16 +78,28 @@ PLAN_STREAM = 1_000_003
 """Seed-sequence entry of a subject's shared forward-jump plan (sessions use their index)."""
 
 
-def aimed_vx0(params, band, target_m: float) -> float:
+def aimed_vx0(params, band, target_m: float, reach_m: float) -> float:
     """The vx0 (m/s) aimed at for a target distance ``target_m`` (m), module docstring.
 
     Solves ``d(vx0) = mean take-off offset + vx0 * nominal flight - centre of the stable band``
-    on the band's vx0 grid (``d`` increases with vx0: the band moves back as vx0 grows).
+    on the band's vx0 grid. The take-off offset is U(TAKEOFF_X_M) clipped, as in
+    :func:`plan_jumps`, to what the leg reaches (``reach_m``) at the drawn touchdown leg length
+    over the band's centre (mean over both draws); ``d`` increases with vx0 (the band moves
+    back as vx0 grows).
     """
     vx_b, lo_b, hi_b = band
     ok = np.isfinite(lo_b) & np.isfinite(hi_b)
     flight = -2 * params.vy0_mps / GRAVITY_MPS2
-    distance = np.mean(TAKEOFF_X_M) + vx_b[ok] * flight - 0.5 * (lo_b[ok] + hi_b[ok])
+    centre = 0.5 * (lo_b[ok] + hi_b[ok])
+    from scipy.stats import norm
+
+    z = norm.ppf((np.arange(41) + 0.5) / 41)  # quantiles of the touchdown leg length's N(0, 1)
+    r0 = np.minimum(params.touchdown_height_m + R0_SD_M * z, reach_m)
+    y0 = np.sqrt(np.maximum(r0[None, :] ** 2 - centre[:, None] ** 2, 0.0))
+    limit = np.sqrt(np.maximum(reach_m**2 - y0**2, 0.0))  # (band rows, r0 draws)
+    draws = np.linspace(*TAKEOFF_X_M, 41)
+    takeoff = np.minimum(draws[None, None, :], limit[:, :, None]).mean(axis=(1, 2))
+    distance = takeoff + vx_b[ok] * flight - centre
     if not np.all(np.diff(distance) > 0):
         raise ValueError("the jump distance does not grow with vx0 over the stable band")
     if not distance[0] <= target_m <= distance[-1]:
@@ -126,11 +142,11 @@ def plan_jumps(
     forward jumps need the stable ``band`` and aim at ``targets_m`` (m) in rotation."""
     p = subject.params
     plans = []
-    aims = [aimed_vx0(p, band, t) for t in targets_m] if kind == "forward" else []
-    reach = subject.max_reach_m - 0.003
+    reach = subject.max_reach_m - REACH_MARGIN_M
+    aims = [aimed_vx0(p, band, t, reach) for t in targets_m] if kind == "forward" else []
     for i in range(n):
         vy0 = min(float(rng.normal(p.vy0_mps, 0.08)), -0.6)
-        r0 = min(float(rng.normal(p.touchdown_height_m, 0.004)), reach)
+        r0 = min(float(rng.normal(p.touchdown_height_m, R0_SD_M)), reach)
         target = math.nan
         if kind == "vertical":
             x0 = float(rng.normal(subject.stand_x_m, VERTICAL_X0_SD_M))

@@ -69,7 +69,7 @@ def test_columns_named_in_the_interfaces_are_required():
     required = {
         "stiffness": "subject phase k1_N_per_m k2_Nm_per_rad r2 n_samples n_jumps k1_ci_low "
         "k1_ci_high k2_ci_low k2_ci_high",
-        "classification": "subject condition n accuracy balanced_accuracy tp fp tn fn",
+        "classification": "scope group positive n tp fp tn fn accuracy accuracy_low accuracy_high",
         "domain": "x0_m vx0_mps stable",
         "boundaries": "controller vx0_mps lower_x0_m upper_x0_m",
         "moments": "time_s ankle_Nm knee_Nm hip_Nm",

@@ -232,14 +232,56 @@ def test_unstable_share_of_the_default_forward_protocol():
             tl = build_timeline(subj, plans, rng, belt_response=1.0)
             outcomes[cond] += [j.observed_stable for j in tl.jumps]
             steps += [(j.observed_stable, j.step_foot, j.arms_moved) for j in tl.jumps]
-    # the plan stretches the uncontrolled stable band: without control about a fifth of the
-    # landings fail; the buffer law widens the band, so fewer of the same jumps fail with it
+    # one jump in five is misjudged, landing ahead of the uncontrolled stable band: about a
+    # fifth of the uncontrolled landings fail; the buffer law widens the band, so fewer of the
+    # same jumps fail with it
     share = {cond: 1 - np.mean(v) for cond, v in outcomes.items()}
     assert 0.10 <= share["none"] <= 0.40, share
     assert share["buffer"] <= share["none"] + 0.05, share
     # stable landings show no step and no arm movement; unstable ones show one of them
     assert all(foot == "none" and not arms for ok, foot, arms in steps if ok)
     assert all(foot != "none" or arms for ok, foot, arms in steps if not ok)
+
+
+def test_forward_jumps_aim_at_their_targets():
+    """The plan's truth: each target's jumps fly its distance, and K-means with the silhouette
+    choice on the stable jumps' (x0, vx0) finds one cluster per target."""
+    from pipeline.clusters import cluster_landings
+    from pipeline.synth.protocol import DEFAULT_TARGETS_M, forward_plan
+    from pipeline.synth.subject import VirtualSubject
+    from pipeline.synth.trial import build_timeline
+
+    for number in (1, 2):
+        subj = VirtualSubject.from_table1(number)
+        plans = forward_plan(subj, "none", 30, seed=31)
+        tl = build_timeline(subj, plans, np.random.default_rng([31, number, 1]), belt_response=1.0)
+        target = np.array([p.target_m for p in plans])
+        assert [p.target_m for p in plans[:3]] == list(DEFAULT_TARGETS_M)
+        distance = np.array(
+            [
+                p.takeoff_x_m + p.vx0_mps * j.flight_s - p.x0_m
+                for p, j in zip(plans, tl.jumps, strict=True)
+            ]
+        )
+        medians = [np.median(distance[target == t]) for t in DEFAULT_TARGETS_M]
+        assert np.all(np.diff(medians) > 0.1), medians  # farther marks, farther jumps
+        # the human scatters by several cm, and the misjudged jumps land short: within 8 cm
+        assert np.all(np.abs(np.array(medians) - DEFAULT_TARGETS_M) < 0.08), medians
+        table = pd.DataFrame(
+            {
+                "type": "forward",
+                "x0_m": [p.x0_m for p in plans],
+                "vx0_mps": [p.vx0_mps for p in plans],
+                "vy0_mps": [p.vy0_mps for p in plans],
+                "y0_m": [j.y0_m for j in tl.jumps],
+                "observed_stable": [int(j.observed_stable) for j in tl.jumps],
+            }
+        )
+        result = cluster_landings(table, n_clusters=None, seed=0)
+        assert result.n_clusters == 3, result.silhouette
+        stable = result.table[result.table["clustered"]]
+        by_target = pd.crosstab(target[stable.index], stable["cluster"])
+        assert (by_target.to_numpy() > 0).sum() == 3  # each target in exactly one cluster
 
 
 def test_same_seed_same_bytes(tmp_path):
@@ -260,6 +302,9 @@ def test_cli_bad_input_exits_2(tmp_path):
         ["--conditions", "sandpit"],
         ["--subjects", "1,x"],
         ["--insole-rate", "60"],
+        ["--targets", "0.2,x"],
+        ["--targets", "0.2,0.2"],
+        ["--targets", "3"],  # beyond the stable band's reach
     ):
         result = runner.invoke(cli, ["simulate", "--out", str(tmp_path / "s"), *args])
         assert result.exit_code == 2, result.output
