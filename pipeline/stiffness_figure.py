@@ -35,7 +35,10 @@ def stiffness_figure(
     damping_ratio: float = 1.0,
     title: str = "",
 ):
-    """Paper Fig. 3: (a) mean ± SD stiffness vs time after touchdown, (b)/(c) k vs knee angle.
+    """Paper Fig. 3: (a) mean ± SD stiffness vs time after touchdown — the measured force over
+    compression in descent and ascent, its damping-corrected ascent and the model's k(α) with
+    each phase's fit at the measured knee angle (docs/model.md §2, "Fig. 3a") — and (b)/(c) k
+    vs knee angle.
 
     Parameters
     ----------
@@ -66,18 +69,25 @@ def stiffness_figure(
         mass_kg=mass_kg,
         damping_ratio=damping_ratio,
     )
-    data = series.assign(k_model=k_model)
+    k_fit = np.full(len(series), np.nan)
+    for phase in PHASES:  # the model's k(alpha) with the phase's fitted k1, k2 (§2)
+        rows = (series["phase"] == phase).to_numpy()
+        k1, k2 = (float(by_phase.loc[phase, c]) for c in ("k1_N_per_m", "k2_Nm_per_rad"))
+        alpha = series.loc[rows, "knee_angle_rad"].to_numpy(float)
+        k_fit[rows] = stiffness_curve(alpha, k1, k2, segment_length_m)
+    data = series.assign(k_model=k_model, k_fit=k_fit)
     ax = top
     grid_t = np.arange(data["t_s"].min(), data["t_s"].max() + FIGURE_STEP_S / 2, FIGURE_STEP_S)
-    for column, name, style in (
-        ("stiffness_N_per_m", "F / compression", "-"),
-        ("k_model", "damping-corrected (concentric)", "--"),
+    for column, name, style, colour in (
+        ("stiffness_N_per_m", "measured F / compression", "-", "tab:blue"),
+        ("k_model", "damping-corrected (concentric)", "--", "tab:blue"),
+        ("k_fit", "model k(α) at the measured knee angle", "-", "k"),
     ):
         curves = _on_grid(data, column, grid_t) / 1000.0
         mean, sd, count = mean_sd(curves)
         few = count < max(2, curves.shape[0] // 2)  # the ends, where few jumps have samples
         mean[few] = np.nan
-        band(ax, grid_t, mean, sd, label=name, color="tab:blue", linestyle=style)
+        band(ax, grid_t, mean, sd, label=name, color=colour, linestyle=style)
     lowest = data[data["phase"] == PHASES[1]].groupby("key")["t_s"].min()
     if len(lowest):
         ax.axvline(float(lowest.mean()), color="grey", linestyle=":", label="mean lowest CoM")

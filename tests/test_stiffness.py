@@ -321,3 +321,23 @@ def test_subject_params_toml_runs_in_jumplab_domain(tmp_path):
     result = CliRunner().invoke(cli, [*args, "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert (out / "boundaries.csv").exists()
+
+
+def test_fig3a_shows_the_model_k_alpha_next_to_the_measured_ratio():
+    """Noise-free model landings: in descent the measured F / compression is the model's
+    k(alpha) at the measured knee angle, so the two curves of Fig. 3a coincide there."""
+    windows = vertical_windows(4, 100.0, noisy=False, seed=0)
+    fit = fit_stiffness(windows, PARAMS.segment_length_m, mass_kg=PARAMS.mass_kg, n_boot=0, seed=0)
+    fig = stiffness_figure(all_series(windows), fit, PARAMS.segment_length_m, mass_kg=74.0)
+    top = next(ax for ax in fig.axes if ax.get_xlabel() == "time after touchdown (s)")
+    lines = {line.get_label(): line for line in top.get_lines()}
+    measured = lines["measured F / compression"]
+    model = lines["model k(α) at the measured knee angle"]
+    t = measured.get_xdata()
+    lowest = float(lines["mean lowest CoM"].get_xdata()[0])
+    # (the jumps reach their lowest points at different times: stop 10 ms before the mean one)
+    descent = (
+        (t < lowest - 0.01) & np.isfinite(measured.get_ydata()) & np.isfinite(model.get_ydata())
+    )
+    assert descent.sum() > 20
+    np.testing.assert_allclose(model.get_ydata()[descent], measured.get_ydata()[descent], rtol=0.02)
