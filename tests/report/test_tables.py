@@ -163,8 +163,8 @@ def test_type_rules():
     assert validate_table("classification", frame.assign(tp=[1.0, 2.0, np.nan])) == []
     (problem,) = validate_table("classification", frame.assign(tp=[1.0, 2.5, 3.0]))
     assert "tp" in problem and "2.5" in problem
-    (problem,) = validate_table("classification", frame.assign(subject=[1, 2, 3]))
-    assert "subject" in problem
+    (problem,) = validate_table("classification", frame.assign(group=[1, 2, 3]))
+    assert "group" in problem
     (problem,) = validate_table("classification", frame.assign(accuracy=[True, False, True]))
     assert "accuracy" in problem
     domain = good_frame("domain")
