@@ -242,12 +242,15 @@ def test_the_default_cutoff_keeps_noise_free_peaks_within_5_percent():
 
 def test_com_direction_matches_the_true_horizontal_force(generated):
     """The generator's GRF meets the floor where the insoles see it, so the line from the CoP
-    to the CoM gives the true horizontal force (m a_x of the simulated CoM)."""
+    to the CoM gives the true horizontal force (m a_x of the simulated CoM) while the feet stay
+    planted: up to a recovery step's onset (the generator's forward jumps include misjudged
+    ones that fall)."""
     from dataclasses import replace
 
     from pipeline.synth.landing_truth import noise_free_landings
 
-    for inputs, _ in noise_free_landings(generated):
+    onsets = [j.onset_s for j in generated.timeline.jumps]
+    for (inputs, _), onset in zip(noise_free_landings(generated), onsets, strict=True):
         kw = {"mass_kg": generated.subject.mass_kg, "cutoff_hz": 0.0}
         true = landing_curve(
             inputs, generated.subject.body, horizontal_force="com_acceleration", **kw
@@ -258,7 +261,8 @@ def test_com_direction_matches_the_true_horizontal_force(generated):
             horizontal_force="com_direction",
             **kw,
         )
-        contact = (true.time > 0.01) & (true.time < 0.4)
+        end = 0.4 if not np.isfinite(onset) else min(0.4, onset)
+        contact = (true.time > 0.01) & (true.time < end)
         fx = sum(true[f"{s}_fx_N"] for s in ("left", "right"))[contact]
         fx_est = sum(estimated[f"{s}_fx_N"] for s in ("left", "right"))[contact]
         assert np.sqrt(np.mean((fx_est - fx) ** 2)) < 0.05 * np.abs(fx).max() + 5.0
