@@ -1,0 +1,95 @@
+"""Coverage of the stiffness intervals: how often the 95 % bootstrap intervals hold the truth.
+
+For the four Table-1 subjects and seeds ``SEEDS`` (20 subject × seed fits), a vertical session
+of ``N_JUMPS`` jumps is generated, written and run through the session chain up to the landings
+stage; :func:`pipeline.stiffness.fit_stiffness` (bootstrap over jumps, each resample redoing
+the whole fit, ``N_BOOT`` resamples) gives k1, k2 per phase with their intervals, compared with
+the generator's truth (``VirtualSubject.k1_ecc_N_per_m`` etc.). Printed: per subject × seed ×
+phase whether each interval covers, and the coverage per phase and parameter and overall
+(issue 16 asks at least 90 % for the nominal 95 %). The unit is the subject × seed fit.
+
+``JUMPLAB_BENCH_SMALL=1`` runs one subject and seed (a smoke run). About 2 min per fit on one
+free core.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+
+SEEDS = (0, 1, 2, 3, 4)
+SUBJECTS = (1, 2, 3, 4)
+N_JUMPS = 20
+N_BOOT = 200
+
+
+def _fit(number: int, seed: int, tmp: Path) -> list[dict]:
+    from pipeline.runner import run_session
+    from pipeline.session import load_session
+    from pipeline.stiffness import fit_stiffness
+    from pipeline.subject_params import segment_length
+    from pipeline.synth.study import generate_session, session_specs, write_session
+
+    spec = session_specs(number, N_JUMPS, 0, ["none"])[0]
+    gen = generate_session(spec, seed=seed)
+    subj = gen.subject
+    folder = write_session(tmp / subj.id / spec.name, gen, mcap=False)
+    (tmp / subj.id / "subject.json").write_text(json.dumps(subj.manifest()), "utf-8")
+    subject = load_session(folder).subject
+    result = run_session(folder, tmp / "out", subject=subject, until="landings")
+    if result.error:
+        raise RuntimeError(result.error)
+    windows = result.result("landings").landings.windows
+    fit = fit_stiffness(
+        windows, segment_length(subject), mass_kg=subject.mass_kg, n_boot=N_BOOT, seed=0
+    )
+    rows = []
+    for _, row in fit.iterrows():
+        phase = "ecc" if row["phase"] == "eccentric" else "con"
+        for name, unit in (("k1", "N_per_m"), ("k2", "Nm_per_rad")):
+            truth = float(getattr(subj, f"{name}_{phase}_{unit}"))
+            low, high = float(row[f"{name}_ci_low"]), float(row[f"{name}_ci_high"])
+            rows.append(
+                {
+                    "subject": number,
+                    "seed": seed,
+                    "phase": row["phase"],
+                    "parameter": name,
+                    "truth": truth,
+                    "estimate": float(row[f"{name}_{unit}"]),
+                    "low": low,
+                    "high": high,
+                    "covers": bool(low <= truth <= high),
+                }
+            )
+    return rows
+
+
+def main() -> None:
+    small = os.environ.get("JUMPLAB_BENCH_SMALL") == "1"
+    subjects, seeds = (SUBJECTS[:1], SEEDS[:1]) if small else (SUBJECTS, SEEDS)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in seeds:
+            for number in subjects:
+                part = _fit(number, seed, Path(tmp) / f"seed{seed}")
+                rows += part
+                for r in part:
+                    print(
+                        f"   S{number} seed {seed} {r['phase']:<10} {r['parameter']}: truth "
+                        f"{r['truth']:.0f}, estimate {r['estimate']:.0f} "
+                        f"[{r['low']:.0f}, {r['high']:.0f}] {'covers' if r['covers'] else 'MISSES'}",
+                        flush=True,
+                    )
+    table = pd.DataFrame(rows)
+    by = table.groupby(["phase", "parameter"])["covers"].agg(["mean", "size"])
+    for (phase, parameter), r in by.iterrows():
+        print(f"   coverage {phase} {parameter}: {100 * r['mean']:.0f} % of {r['size']} fits")
+    print(
+        f"   coverage overall: {100 * table['covers'].mean():.1f} % of {len(table)} intervals "
+        f"({len(subjects)} subjects x {len(seeds)} seeds; nominal 95 %, required >= 90 %)"
+    )
