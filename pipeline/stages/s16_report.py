@@ -21,7 +21,22 @@ TABLES = (  # (stage, result attribute, title, caption); shown in that stage's s
         "changes over the samples, so there is little variance to explain; the interval, not "
         "R², says how well k1 and k2 are determined.",
     ),
-    ("classify", "metrics", "Classification", "Predicted vs observed labels."),
+    (
+        "clusters",
+        "centres",
+        "Landing clusters",
+        "Per subject and cluster: jumps assigned, stable (clustered), with a recovery step (not "
+        "compared), core; centre x0 (m), vx0, vy0 (m/s), y0 (m); RMSE of the core mean against "
+        "the model simulated from the centre (m, m/s).",
+    ),
+    (
+        "classify",
+        "metrics",
+        "Classification",
+        "Predicted vs observed stability, positive class = unstable: confusion counts tp/fp/tn/fn, "
+        "accuracy with Wilson 95 % interval over landings (unit of analysis: the landing; a "
+        "subject's landings are not independent subjects), per condition and per subject.",
+    ),
     ("control", "settling", "Settling time", "Mean |vx| below 0.05 m/s, per condition."),
     (
         "torques",

@@ -69,7 +69,7 @@ def test_columns_named_in_the_interfaces_are_required():
     required = {
         "stiffness": "subject phase k1_N_per_m k2_Nm_per_rad r2 n_samples n_jumps k1_ci_low_N_per_m "
         "k1_ci_high_N_per_m k2_ci_low_Nm_per_rad k2_ci_high_Nm_per_rad",
-        "classification": "subject condition n accuracy balanced_accuracy tp fp tn fn",
+        "classification": "scope group positive n tp fp tn fn accuracy accuracy_low accuracy_high",
         "domain": "x0_m vx0_mps stable",
         "boundaries": "controller vx0_mps lower_x0_m upper_x0_m",
         "moments": "time_s ankle_Nm knee_Nm hip_Nm",
@@ -163,8 +163,8 @@ def test_type_rules():
     assert validate_table("classification", frame.assign(tp=[1.0, 2.0, np.nan])) == []
     (problem,) = validate_table("classification", frame.assign(tp=[1.0, 2.5, 3.0]))
     assert "tp" in problem and "2.5" in problem
-    (problem,) = validate_table("classification", frame.assign(subject=[1, 2, 3]))
-    assert "subject" in problem
+    (problem,) = validate_table("classification", frame.assign(group=[1, 2, 3]))
+    assert "group" in problem
     (problem,) = validate_table("classification", frame.assign(accuracy=[True, False, True]))
     assert "accuracy" in problem
     domain = good_frame("domain")
