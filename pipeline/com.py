@@ -146,6 +146,19 @@ def model_joints(body: BodyModel) -> list[str]:
     return sorted(names)
 
 
+def unfiltered_model_joints(kinect_lab: TimeSeries, body: BodyModel, com_parameters: dict):
+    """The body model's joints on the com stage's grid, gap-filled as the com stage does it
+    (``com_parameters``: its ``rate_hz``, ``max_gap_s``, ``min_confidence``) but not low-passed:
+    the inverse dynamics filters kinematics and forces together (docs/model.md §8)."""
+    return grid_joints(
+        kinect_lab,
+        model_joints(body),
+        rate_hz=com_parameters["rate_hz"],
+        max_gap_s=com_parameters["max_gap_s"],
+        min_confidence=com_parameters["min_confidence"],
+    )
+
+
 def compute_com(
     kinect_lab: TimeSeries,
     body: BodyModel,

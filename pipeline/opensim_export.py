@@ -104,7 +104,7 @@ def session_trial(
     session_results`): the torque stage's inputs over the whole record (module docstring).
     ``params``: the torque stage's (:func:`torque_parameters`; None = its defaults) for the
     cut-off and the horizontal force; ``cutoff_hz`` overrides the cut-off (Hz)."""
-    from pipeline.com import grid_joints, model_joints
+    from pipeline.com import unfiltered_model_joints
     from pipeline.filters import lowpass
     from pipeline.io.moticon import insole_outline_m
     from pipeline.landings import bridge_insole_gaps
@@ -115,13 +115,8 @@ def session_trial(
     params = defaults("torque") if params is None else params
     cutoff_hz = float(params["cutoff_hz"] if cutoff_hz is None else cutoff_hz)
     session, body = results["ingest"].session, results["com"].body
-    gap = results["com"].series.info["com_parameters"]
-    raw = grid_joints(
-        results["align"].kinect_lab,
-        model_joints(body),
-        rate_hz=gap["rate_hz"],
-        max_gap_s=gap["max_gap_s"],
-        min_confidence=gap["min_confidence"],
+    raw = unfiltered_model_joints(
+        results["align"].kinect_lab, body, results["com"].series.info["com_parameters"]
     )
     names = [n for n in JOINT_NAMES if n in raw.joints]
     joints = TimeSeries(raw.time, {n: raw.joints[n] for n in names})

@@ -60,7 +60,7 @@ RESULT = TorqueResult
 
 
 def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
-    from pipeline.com import grid_joints, model_joints
+    from pipeline.com import model_joints, unfiltered_model_joints
     from pipeline.io.atomic import write_csv
     from pipeline.timeseries import TimeSeries
     from pipeline.torque_figure import landing_moments_figure
@@ -75,14 +75,7 @@ def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
     if not len(landings.table):
         raise StageSkipped("no landings in this session")
     com, body = inputs["com"].series, inputs["com"].body
-    gap_params = com.info["com_parameters"]
-    raw = grid_joints(
-        inputs["align"].kinect_lab,
-        model_joints(body),
-        rate_hz=gap_params["rate_hz"],
-        max_gap_s=gap_params["max_gap_s"],
-        min_confidence=gap_params["min_confidence"],
-    )
+    raw = unfiltered_model_joints(inputs["align"].kinect_lab, body, com.info["com_parameters"])
     joints = TimeSeries(raw.time, {name: raw.joints[name] for name in model_joints(body)})
     size = session.subject.insole_size or session.insoles.info.get("insole_size")
     prepared = landing_inputs(joints, inputs["sync"].insoles, landings, insole_size=size)
