@@ -112,8 +112,8 @@ def stiffness_figure(
             curve = stiffness_curve(np.radians(grid), k1, k2, segment_length_m) / 1000
             ax.plot(grid, curve, color="k", label="fit (model.md §2)")
         heading = (
-            f"({letter}) {phase} phase\nk1 = {k1 / 1000:.1f} kN/m, k2 = {k2:.0f} N·m/rad, "
-            f"R² = {row['r2']:.2f}"
+            f"({letter}) {phase} phase, R² = {row['r2']:.2f}\n"
+            f"k1 = {k1 / 1000:.1f} kN/m, k2 = {k2:.0f} N·m/rad"
         )
         label(ax, "knee angle (deg)", "leg stiffness (kN/m)", heading)
         ax.legend(loc="lower left", fontsize=7)
