@@ -110,8 +110,14 @@ def run_stage(
     if (not force or cached_only) and _is_stored(folder, key):
         return StageOutcome(stage.name, unit, "cached", key=key, folder=folder)
     if cached_only:
+        why = (
+            "it has not run here (or was skipped)"
+            if cache.stored_key(folder) is None
+            else "its stored output was made with other inputs, parameters or code"
+        )
         raise JumplabError(
-            f"stage {stage.name!r} has no up-to-date output for {unit}; run without --only first",
+            f"stage {stage.name!r} has no up-to-date output for {unit}: {why}; run without "
+            "--only first",
             path=folder,
         )
     try:

@@ -100,13 +100,14 @@ def test_second_concurrent_run_is_refused(tmp_path):
 
 def test_cached_only_loads_or_refuses(tmp_path):
     CALLS.clear()
-    with pytest.raises(JumplabError, match="no up-to-date output"):
+    with pytest.raises(JumplabError, match="no up-to-date output for s: it has not run here"):
         run_stage(DOUBLE, tmp_path, "s", {"x": 2}, {"factor": 2}, {}, cached_only=True)
     assert CALLS == [] and not (tmp_path / "01_double").exists()
     run_stage(DOUBLE, tmp_path, "s", {"x": 2}, {"factor": 2}, {})
     out = run_stage(DOUBLE, tmp_path, "s", {}, {"factor": 2}, {}, cached_only=True, force=True)
     assert (out.status, out.result, CALLS) == ("cached", 4, ["double"])
-    with pytest.raises(JumplabError):  # a changed parameter makes the cached result stale
+    # a changed parameter makes the cached result stale, and the message says so
+    with pytest.raises(JumplabError, match="made with other inputs, parameters or code"):
         run_stage(DOUBLE, tmp_path, "s", {}, {"factor": 3}, {}, cached_only=True)
 
 
