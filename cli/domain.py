@@ -93,17 +93,11 @@ def domain(params_path, controllers, x0_spec, vx0_spec, out_dir):
         if len(names) > 1:
             frame.insert(0, "controller", dom.controller)
         frames.append(frame)
-        bounds.append(dom.boundaries.assign(controller=dom.controller))
+        bound = dom.boundaries.copy()
+        bound.insert(0, "controller", dom.controller)
+        bounds.append(bound)
     out = Path(out_dir)
     write_csv(out / "domain.csv", pd.concat(frames, ignore_index=True))
-    columns = [
-        "controller",
-        "vx0_mps",
-        "lower_x0_m",
-        "upper_x0_m",
-        "lower_clipped",
-        "upper_clipped",
-    ]
-    write_csv(out / "boundaries.csv", pd.concat(bounds, ignore_index=True)[columns])
+    write_csv(out / "boundaries.csv", pd.concat(bounds, ignore_index=True))
     save_figure(out / "domain.png", domain_figure(domains, params))
     click.echo(f"wrote {out / 'domain.csv'}, {out / 'boundaries.csv'}, {out / 'domain.png'}")

@@ -6,19 +6,12 @@ from pathlib import Path
 
 import click
 
+from cli.options import out_file_option, session_out_argument
+
 
 @click.command("export-c3d")
-@click.argument(
-    "session_out",
-    type=click.Path(exists=True, file_okay=False, path_type=Path),
-)
-@click.option(
-    "--out",
-    "out_path",
-    required=True,
-    type=click.Path(dir_okay=False, path_type=Path),
-    help="The .c3d file to write (replaced atomically if it exists).",
-)
+@session_out_argument
+@out_file_option(".c3d")
 def export_c3d(session_out: Path, out_path: Path) -> None:
     """Write SESSION_OUT (a session's output folder, OUT/<subject>/<session>, from
     `jumplab run`) as C3D: the Kinect joints as points (mm), the insoles as analogs, one force

@@ -7,12 +7,11 @@ from pathlib import Path
 
 import click
 
+from cli.options import session_out_argument
+
 
 @click.command("export-opensim")
-@click.argument(
-    "session_out",
-    type=click.Path(exists=True, file_okay=False, path_type=Path),
-)
+@session_out_argument
 @click.option(
     "--out",
     "out_dir",

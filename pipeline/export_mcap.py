@@ -365,6 +365,13 @@ def session_results(
         raise JumplabError(
             "expected a session output folder (OUT/<subject>/<session>)", path=folder
         )
+    first = BY_NAME["ingest"].folder  # every session's output folder has it
+    found = sorted(p.parent for p in (*folder.glob(f"*/*/{first}"), *folder.glob(f"*/{first}")))
+    if found:  # a study's (or a subject's) output folder
+        raise JumplabError(
+            f"is not a session's output folder; pass OUT/<subject>/<session>, e.g. {found[0]}",
+            path=folder,
+        )
     results = stored_results(folder, SESSION_STAGES)
     for needed in required:
         if needed not in results:

@@ -121,13 +121,3 @@ def test_cli_export_c3d(tmp_path):
     # the one jump of the session: takeoff and touchdown of both feet
     assert c3d["parameters"]["EVENT"]["USED"]["value"][0] == 4
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
-
-
-def test_cli_export_c3d_without_results_is_a_clear_error(tmp_path):
-    empty = tmp_path / "S1" / "vertical"
-    empty.mkdir(parents=True)
-    target = tmp_path / "x.c3d"
-    result = CliRunner().invoke(cli, ["export-c3d", str(empty), "--out", str(target)])
-    assert result.exit_code == 2
-    assert "com stage" in result.output and "Traceback" not in result.output
-    assert not target.exists()

@@ -281,15 +281,6 @@ def test_cli_export_mcap(tmp_path):
     assert sum(1 for m in messages if m[0] == "/events") == 2
 
 
-def test_cli_without_stage_results_is_a_clear_error(tmp_path):
-    empty = tmp_path / "S1" / "vertical"
-    empty.mkdir(parents=True)
-    result = CliRunner().invoke(cli, ["export-mcap", str(empty), "--out", str(tmp_path / "x.mcap")])
-    assert result.exit_code == 2
-    assert "com stage" in result.output and "Traceback" not in result.output
-    assert not (tmp_path / "x.mcap").exists()
-
-
 def test_cli_unreadable_stage_result_is_a_clear_error(tmp_path):
     out = _session_out(tmp_path)
     (out / BY_NAME["com"].folder / "result.pkl").write_bytes(b"not a pickle")

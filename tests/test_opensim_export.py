@@ -181,12 +181,3 @@ def test_run_without_opensim_is_a_clear_error(processed, tmp_path, monkeypatch):
         ".xml",
         ".xml",
     ]
-
-
-def test_cli_export_opensim_without_results_is_a_clear_error(tmp_path):
-    empty = tmp_path / "S1" / "vertical"
-    empty.mkdir(parents=True)
-    result = CliRunner().invoke(cli, ["export-opensim", str(empty), "--out", str(tmp_path / "o")])
-    assert result.exit_code == 2
-    assert "stage" in result.output and "Traceback" not in result.output
-    assert not (tmp_path / "o").exists()

@@ -107,12 +107,27 @@ def test_events_on_a_folder_or_a_file_without_insoles(tmp_path):
     assert " a treadmill-csv file" not in res.output
 
 
-def test_export_mcap_of_a_study_output_names_a_session_folder(tmp_path):
+EXPORTERS = [("export-mcap", "x.mcap"), ("export-c3d", "x.c3d"), ("export-opensim", "o")]
+
+
+@pytest.mark.parametrize(("command", "target"), EXPORTERS)
+def test_an_export_of_a_study_output_names_a_session_folder(tmp_path, command, target):
     out = tmp_path / "out"
     (out / "S1" / "vertical" / "01_ingest").mkdir(parents=True)
-    res = invoke("export-mcap", out, "--out", tmp_path / "x.mcap")
+    res = invoke(command, out, "--out", tmp_path / target)
     assert res.exit_code == 2
     assert f"pass OUT/<subject>/<session>, e.g. {out / 'S1' / 'vertical'}." in res.output
+    assert not (tmp_path / target).exists()
+
+
+@pytest.mark.parametrize(("command", "target"), EXPORTERS)
+def test_an_export_without_stage_results_is_a_clear_error(tmp_path, command, target):
+    empty = tmp_path / "S1" / "vertical"
+    empty.mkdir(parents=True)
+    res = invoke(command, empty, "--out", tmp_path / target)
+    assert res.exit_code == 2
+    assert "no result of the " in res.output and "Traceback" not in res.output
+    assert not (tmp_path / target).exists()
 
 
 def test_only_a_study_stage_without_sessions_says_why(tmp_path):
