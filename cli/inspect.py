@@ -74,10 +74,11 @@ def summarize(path: str) -> dict:
     from pipeline.io.registry import format_of
 
     _not_a_recording(Path(path))
-    fmt = format_of(path).name
+    found = format_of(path)
+    fmt = found.name
     channels = mcap_channels(path) if fmt == "mcap" else []
     exported = bool(channels) and {c["topic"] for c in channels} <= set(EXPORT_TOPICS)
-    streams = {} if exported else format_of(path).read(path)  # a bad recording: its error
+    streams = {} if exported else found.read(path)  # a bad recording: its error
     out: dict = {"file": str(path), "format": fmt, "streams": [], "warnings": []}
     if fmt == "mcap":
         out["content"] = "a processed session (jumplab export-mcap)" if exported else "a recording"

@@ -61,7 +61,7 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
             progress=_echo_outcome,
         )
         log_unit(result)
-        write_index(out_dir, [result])
+        write_index(out_dir)
     if result.error:
         raise JumplabError(result.error.rstrip("."))
     pdf = _report_pdf(result, "report_session", only)

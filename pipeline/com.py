@@ -34,7 +34,7 @@ import numpy as np
 
 from pipeline.body import BodyModel
 from pipeline.errors import JumplabError
-from pipeline.filters import derivative, fill_short_gaps, lowpass
+from pipeline.filters import derivative, fill_short_gaps, lowpass, runs
 from pipeline.timeseries import TimeSeries
 
 KINECT_RATES_HZ = (5.0, 15.0, 30.0)
@@ -51,12 +51,6 @@ def nominal_rate_hz(time: np.ndarray) -> float:
         if abs(rate - nominal) <= 0.05 * nominal:
             return nominal
     return rate
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) index pairs of the runs of True in ``mask``."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
 
 
 @dataclass(frozen=True)
@@ -126,7 +120,7 @@ def grid_joints(
     model_cols = [col[n] for n in needed if n in col]
     conf_tracked = conf[slot_rows][:, model_cols]
     conf_tracked = conf_tracked[conf_tracked >= 0]
-    runs_missing = [b - a for a, b in _runs(~tracked)]
+    runs_missing = [b - a for a, b in zip(*runs(~tracked), strict=True)]
     quality: dict[str, Any] = {
         "missing_share": float(np.mean(~tracked)),
         "low_confidence_share": float(np.mean(conf_tracked == 1)) if conf_tracked.size else 0.0,
@@ -211,7 +205,7 @@ def compute_com(
     if cutoff_hz > 0:
         for name in joints:
             out = np.full_like(joints[name], np.nan)
-            for a, b in _runs(~gap):
+            for a, b in zip(*runs(~gap), strict=True):
                 out[a:b] = lowpass(joints[name][a:b], rate, cutoff_hz)
             joints[name] = out
     fitted = body.fitted_to(joints)

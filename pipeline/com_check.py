@@ -33,14 +33,20 @@ MIN_COVERAGE = 0.9
 """Share of the interval's insole samples that must have a Kinect CoM for an RMSE."""
 
 
+def com_height_change(com: TimeSeries, ref_s: float, times_s: np.ndarray) -> np.ndarray:
+    """The com stage's vertical CoM (m) at ``times_s`` minus its value at ``ref_s`` (s, on
+    ``com``'s clock), linearly interpolated; NaN where the Kinect CoM is missing."""
+    times = np.concatenate([[ref_s], np.asarray(times_s, dtype=float)])
+    y = com.select(["com_m"]).resampled(times)["com_m"][:, 1]
+    return y[1:] - y[0]
+
+
 def kinect_dy_on(landing: TimeSeries, com: TimeSeries) -> np.ndarray:
     """The com stage's vertical CoM (m) at the landing's sample times minus its value at the
     landing's touchdown (``landing.info["touchdown_s"]``, on ``com``'s clock); NaN where the
     Kinect CoM is missing (and everywhere when it is missing at touchdown)."""
     td = float(landing.info["touchdown_s"])
-    times = td + np.concatenate([[0.0], np.asarray(landing.time, dtype=float)])
-    y = com.select(["com_m"]).resampled(times)["com_m"][:, 1]
-    return y[1:] - y[0]
+    return com_height_change(com, td, td + np.asarray(landing.time, dtype=float))
 
 
 def force_vs_kinect(landing: TimeSeries) -> tuple[float, str]:

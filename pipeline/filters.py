@@ -10,6 +10,12 @@ import functools
 import numpy as np
 
 
+def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and stop (exclusive) indices of the runs of True in the 1-D ``mask``."""
+    edges = np.diff(np.concatenate([[0], np.asarray(mask).astype(np.int8), [0]]))
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
 def fill_short_gaps(values: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarray]:
     """Linearly interpolate runs of NaN no longer than ``max_gap`` samples.
 
@@ -24,9 +30,7 @@ def fill_short_gaps(values: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.nd
         bad = np.isnan(y)
         if not bad.any() or bad.all():
             continue
-        # run lengths of NaN
-        edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
-        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        starts, stops = runs(bad)
         good = ~bad
         interp = np.interp(idx, idx[good], y[good])
         for s, e in zip(starts, stops, strict=True):
@@ -119,9 +123,8 @@ def derivative(values: np.ndarray, rate_hz: float, order: int = 1) -> np.ndarray
     values = np.asarray(values, dtype=float)
     out = np.full_like(values, np.nan)
     finite = np.isfinite(values.reshape(len(values), -1)).all(axis=1)
-    edges = np.flatnonzero(np.diff(np.r_[0, finite.astype(np.int8), 0]))
     dt = 1.0 / rate_hz
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
+    for a, b in zip(*runs(finite), strict=True):
         t = np.arange(b - a) * dt
         if b - a < 2:
             out[a:b] = 0.0

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.filters import runs
 from pipeline.jump_timing import FlightFloor, flight_floor, takeoff_time, touchdown_time
 
 
@@ -23,12 +24,6 @@ class Flight:
     first_contact: int = 0
     floor: FlightFloor | None = None
     flags: list[str] = field(default_factory=list)
-
-
-def runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Start and stop (exclusive) indices of the runs of True in ``mask``."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
 
 
 def crossing(t: np.ndarray, f: np.ndarray, i: int, level: float) -> float | None:

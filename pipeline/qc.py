@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.com_check import com_height_change
 from pipeline.timeseries import TimeSeries
 
 SHEET_OFFSETS_S = tuple(np.round(np.linspace(-0.2, 1.5, 8), 6))
@@ -232,13 +233,13 @@ def com_trace(
     landing = None if window is None else window.info.get("insole_landing")
     ref = touchdown_s if landing is None else float(landing.info["touchdown_s"])
     rel = np.arange(span_s[0], span_s[1] + 1e-9, 0.01)
-    y = com.select(["com_m"]).resampled(np.concatenate([[ref], touchdown_s + rel]))["com_m"][:, 1]
+    kinect_dy = com_height_change(com, ref, touchdown_s + rel)
     if landing is None:
         grf_t, grf_dy = np.zeros(0), np.zeros(0)
     else:
         grf_t = np.concatenate([[0.0], landing.time]) + ref - touchdown_s
         grf_dy = -np.concatenate([[0.0], landing["com_drop_m"]])
-    return ComTrace(rel, y[1:] - y[0], grf_t, grf_dy, float(rmse_m))
+    return ComTrace(rel, kinect_dy, grf_t, grf_dy, float(rmse_m))
 
 
 def _draw_trace(ax, trace: ComTrace, offsets_s: Sequence[float]) -> None:

@@ -201,9 +201,15 @@ def run_study(
     s_until = until if until in session_names else None
     overrides = {k: v for k, v in study.parameters.items() if k in session_names}
     jobs_args = [
-        (folder, out_dir / subject_id / folder.resolve().name, study.subjects[subject_id])
-        + (overrides,)
-        + (s_until, only, force)
+        (
+            folder,
+            out_dir / subject_id / folder.resolve().name,
+            study.subjects[subject_id],
+            overrides,
+            s_until,
+            only,
+            force,
+        )
         for subject_id, folders in study.session_dirs.items()
         for folder in folders
     ]
@@ -252,7 +258,7 @@ def run_study(
             if progress:
                 progress(study_result, len(results), len(jobs_args))
             results.append(study_result)
-        write_index(out_dir, results)
+        write_index(out_dir)
     return results
 
 

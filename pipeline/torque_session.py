@@ -319,10 +319,9 @@ def _horizontal(inputs, joints, fy, cop, body, mass_kg, cutoff_hz, how, min_forc
 
 
 def spline_resampled(
-    ts: TimeSeries, names: Sequence[str], time_s: np.ndarray, *, derivative: int = 0
+    ts: TimeSeries, names: Sequence[str], time_s: np.ndarray
 ) -> dict[str, np.ndarray]:
-    """Channels ``names`` of ``ts`` (or their ``derivative``-th time derivative, per s^k) at
-    ``time_s`` (s) by cubic-spline interpolation (C2, so second derivatives are smooth), NaN
+    """Channels ``names`` of ``ts`` at ``time_s`` (s) by cubic-spline interpolation (C2, so second derivatives are smooth), NaN
     where linear interpolation would be NaN (outside the record, next to a missing sample)."""
     from scipy.interpolate import CubicSpline
 
@@ -337,7 +336,7 @@ def spline_resampled(
         if good.sum() < 4:
             out[name] = np.full(linear[name].shape, np.nan)
             continue
-        fitted = CubicSpline(t[good], values[good], axis=0)(time_s, derivative)
+        fitted = CubicSpline(t[good], values[good], axis=0)(time_s)
         fitted[bad] = np.nan
         out[name] = fitted
     return out
@@ -451,22 +450,30 @@ def sensitivity_table(
     phase: str,
     window_s: float,
     horizontal_force: str,
+    computed: Mapping[float, Sequence[TimeSeries]] | None = None,
 ) -> pd.DataFrame:
     """Per landing and cut-off: the both-legs peak knee extensor and ankle plantarflexor
     moments (N·m) over the landing phase, computed again with every input low-passed at that
-    cut-off (0 = unfiltered)."""
+    cut-off (0 = unfiltered). ``computed``: curves already computed at some cut-offs (Hz), one
+    per landing in order (the stage's own curves), used instead of computing them again."""
+    computed = computed or {}
     rows = []
-    for (_, land), window, inp in zip(
-        landings.table.iterrows(), landings.windows, inputs, strict=True
+    for i, ((_, land), window, inp) in enumerate(
+        zip(landings.table.iterrows(), landings.windows, inputs, strict=True)
     ):
         end = phase_end_s(window, phase, window_s)
         for cutoff in cutoffs_hz:
-            curve = landing_curve(
-                inp,
-                body,
-                mass_kg=mass_kg,
-                cutoff_hz=float(cutoff),
-                horizontal_force=horizontal_force,
+            known = computed.get(float(cutoff))
+            curve = (
+                known[i]
+                if known is not None
+                else landing_curve(
+                    inp,
+                    body,
+                    mass_kg=mass_kg,
+                    cutoff_hz=float(cutoff),
+                    horizontal_force=horizontal_force,
+                )
             )
             knee, ankle = extensor_moments(curve, "both")
             rows.append(

@@ -119,8 +119,10 @@ def test_finished_run_leaves_no_lock_file(study, tmp_path):
     assert res.exit_code == 0, res.output
     assert (out / "S1" / "vertical" / "01_ingest").is_dir()
     assert not (out / ".jumplab.lock").exists()
-    res = invoke("run", study.parent / "S1" / "vertical", "--out", out, "--until", "bogus")
-    assert res.exit_code == 2 and not (out / ".jumplab.lock").exists()
+    # a run that fails while holding the lock (--only com: com never ran) releases it too
+    res = invoke("run", study.parent / "S1" / "vertical", "--out", out, "--only", "com")
+    assert res.exit_code == 2 and "no up-to-date output" in res.output, res.output
+    assert not (out / ".jumplab.lock").exists()
 
 
 @pytest.mark.slow

@@ -273,7 +273,6 @@ def test_session_torques_match_the_noise_free_generator(tmp_path, generated):
     import json
 
     from pipeline.runner import run_session
-    from pipeline.synth.landing_truth import noise_free_peaks
     from pipeline.synth.study import write_session
 
     folder = write_session(tmp_path / "S1" / "forward_none", generated, mcap=False)
@@ -282,7 +281,7 @@ def test_session_torques_match_the_noise_free_generator(tmp_path, generated):
     assert not result.error, result.error
     table = result.result("torque").table
     both = table[table["leg"] == "both"].set_index("jump")
-    truth = noise_free_peaks(generated).set_index("jump")
+    truth = generated.jumps_table.set_index("jump")  # the noise-free peaks (truth/jumps.csv)
     assert set(both.index) == set(truth.index)
     for column, bias, spread in (
         ("peak_knee_extensor_Nm", 40.0, 60.0),

@@ -65,6 +65,7 @@ def stage_key(stage_name: str, params: Mapping[str, Any], upstream: Mapping[str,
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
 
+@functools.cache
 def package_versions() -> dict[str, str]:
     """Versions of Python, jumplab and the numerical libraries, for provenance."""
     from importlib.metadata import PackageNotFoundError, version

@@ -45,13 +45,7 @@ class StageOutcome:
         """The stage's result (None unless it ran or was cached); a stored result that cannot
         be read is a :class:`JumplabError` naming its folder."""
         if self.loaded is None and self.folder is not None and self.status in ("ran", "cached"):
-            try:
-                self.loaded = store.read_result(self.folder)
-            except KeyError as err:
-                raise JumplabError(
-                    f"cannot read the stage result ({err.__cause__}); rerun with --force",
-                    path=self.folder / store.RESULT_FILE,
-                ) from None
+            self.loaded = store.load_result(self.folder, "; rerun with --force")
         return self.loaded
 
     def __getstate__(self) -> dict[str, Any]:
@@ -138,6 +132,9 @@ def run_stage(
             "code": cache.code_version(),
             "versions": cache.package_versions(),
             "seconds": round(seconds, 3),
+            "figures": [  # (file, caption) of each figure: the output index reads them here
+                [f.file, f.caption] for f in getattr(result, "figures", None) or ()
+            ],
         }
         store.write_result(tmp, result)
         cache.write_provenance(tmp, provenance)
@@ -284,10 +281,5 @@ def stored_results(unit_dir: Path, stages: Sequence[Stage]) -> dict[str, Any]:
         folder = unit_dir / stage.folder
         if not (folder / store.RESULT_FILE).is_file():
             continue
-        try:
-            results[stage.name] = store.read_result(folder)
-        except KeyError as err:
-            raise JumplabError(
-                f"cannot read the stage result ({err.__cause__})", path=folder / store.RESULT_FILE
-            ) from None
+        results[stage.name] = store.load_result(folder)
     return results

@@ -175,3 +175,14 @@ def read_result(folder: Path) -> Any:
     except (OSError, ValueError, KeyError, EOFError, pickle.UnpicklingError, AttributeError,
             ImportError, JumplabError, zipfile.BadZipFile) as err:  # fmt: skip
         raise KeyError(str(folder)) from err
+
+
+def load_result(folder: Path, hint: str = "") -> Any:
+    """:func:`read_result`, with a result that cannot be read as one :class:`JumplabError`
+    naming its file and the reason (``hint`` is appended, e.g. what to do)."""
+    try:
+        return read_result(folder)
+    except KeyError as err:
+        raise JumplabError(
+            f"cannot read the stage result ({err.__cause__}){hint}", path=folder / RESULT_FILE
+        ) from None

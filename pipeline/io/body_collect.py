@@ -199,7 +199,7 @@ class FrameCollector:
                 path=self.path,
                 where=where,
             )
-        far = np.abs(np.where(np.isnan(pos), 0.0, pos)) > 1000.0 * MAX_COORDINATE_M
+        far = np.abs(pos) > 1000.0 * MAX_COORDINATE_M  # NaN compares False
         if far.any():
             j = int(np.argwhere(far)[0][0])
             raise JumplabError(

@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Iterable
 from pathlib import Path
 
-from pipeline.report.tables import SCHEMA_DIR
+from pipeline.report.tables import table_names, table_schema
 
 INDEX_FILE = "README.md"
 BOOKKEEPING = {"provenance.json", "result.pkl"}
@@ -47,23 +46,22 @@ def _first_sentence(text: str) -> str:
 def _table_lines() -> dict[str, str]:
     """File name -> the first sentence of its table schema (the first schema of that name)."""
     out: dict[str, str] = {}
-    for path in sorted(SCHEMA_DIR.glob("*.json")):
-        doc = json.loads(path.read_text(encoding="utf-8"))
+    for name in table_names():
+        doc = table_schema(name)
         out.setdefault(doc["file"], _first_sentence(doc.get("description", "")))
     return out
 
 
-def _captions(results: Iterable) -> dict[Path, str]:
-    """Figure path -> first sentence of its caption, from the stage results of this run."""
-    out: dict[Path, str] = {}
-    for result in results:
-        for outcome in result.outcomes:
-            figures = getattr(outcome.result, "figures", None) or ()
-            if outcome.folder is None:
-                continue
-            for figure in figures:
-                out[(outcome.folder / figure.file).resolve()] = _first_sentence(figure.caption)
-    return out
+def _captions(stage_folder: Path) -> dict[Path, str]:
+    """Figure path -> first sentence of its caption, from the stage folder's provenance (the
+    stage's result is not loaded for it)."""
+    from pipeline.engine.cache import PROVENANCE_FILE
+
+    try:
+        figures = json.loads((stage_folder / PROVENANCE_FILE).read_text()).get("figures", [])
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return {(stage_folder / file).resolve(): _first_sentence(caption) for file, caption in figures}
 
 
 def _describe(path: Path, tables: dict[str, str], captions: dict[Path, str]) -> str:
@@ -93,21 +91,23 @@ def _stage_title(folder_name: str) -> str:
 def _unit_dirs(out_dir: Path) -> list[Path]:
     """``OUT/study`` and every ``OUT/<subject>/<session>`` that holds a stage folder."""
     stage_folder = re.compile(r"^\d\d_")
-    units = {
-        p.parent
-        for p in out_dir.glob("*/*/*")
-        if p.is_dir() and stage_folder.match(p.name) and p.parent.parent.parent == out_dir
-    }
+    units = {p.parent for p in out_dir.glob("*/*/*") if p.is_dir() and stage_folder.match(p.name)}
     units |= {p.parent for p in out_dir.glob("*/*") if p.is_dir() and stage_folder.match(p.name)}
     study = out_dir / "study"
-    sessions = sorted(u for u in units if u != study and u != out_dir)
+    sessions = sorted(u for u in units if u != study)
     return sessions + ([study] if study in units else [])
 
 
-def index_text(out_dir: Path, results: Iterable = ()) -> str:
+def index_text(out_dir: Path) -> str:
     """The Markdown of ``OUT/README.md`` for the output folder ``out_dir``."""
     out_dir = Path(out_dir)
-    tables, captions = _table_lines(), _captions(results)
+    tables = _table_lines()
+    units = _unit_dirs(out_dir)
+    captions: dict[Path, str] = {}
+    for unit in units:
+        for folder in unit.iterdir():
+            if folder.is_dir() and folder.name[:2].isdigit():
+                captions |= _captions(folder)
     lines = [
         "# jumplab outputs",
         "",
@@ -121,7 +121,6 @@ def index_text(out_dir: Path, results: Iterable = ()) -> str:
         "## Reports",
         "",
     ]
-    units = _unit_dirs(out_dir)
     pdfs = sorted(p for u in units for p in u.glob("*/*.pdf"))
     pdfs.sort(key=lambda p: p.name != "study_report.pdf")
     lines += [f"- `{p.relative_to(out_dir)}` — {_describe(p, tables, captions)}" for p in pdfs]
@@ -141,10 +140,10 @@ def index_text(out_dir: Path, results: Iterable = ()) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_index(out_dir: Path, results: Iterable = ()) -> Path:
+def write_index(out_dir: Path) -> Path:
     """Write ``OUT/README.md`` (atomically) and return its path."""
     from pipeline.io.atomic import write_text
 
     path = Path(out_dir) / INDEX_FILE
-    write_text(path, index_text(out_dir, list(results)))
+    write_text(path, index_text(out_dir))
     return path

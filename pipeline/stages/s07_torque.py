@@ -95,6 +95,7 @@ def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
         mass_kg=mass,
         cutoffs_hz=params["sensitivity_hz"],
         horizontal_force=how,
+        computed={float(cutoff): curves},
         **phase,
     )
     write_csv(out / "torques.csv", table)

@@ -33,7 +33,6 @@ class TorquesResult:
     comparison: pd.DataFrame
     exclusions: pd.DataFrame
     sensitivity: pd.DataFrame
-    cutoff_hz: float
     figures: tuple[Figure, ...]
 
 
@@ -103,6 +102,5 @@ def run(inputs: dict, params: dict, out: Path) -> TorquesResult:
         comparison,
         exclusions,
         summary,
-        cutoffs[0] if len(cutoffs) == 1 else float("nan"),
         tuple(sorted(figures)),
     )

@@ -120,7 +120,6 @@ def summary_section(inputs: dict):
 
     from pipeline.model.params import table1_subjects
     from pipeline.report.pdf import Section
-    from pipeline.stats import wilson_interval
 
     rows: list[tuple[str, str]] = []
     units = inputs["sessions"]
@@ -155,12 +154,11 @@ def summary_section(inputs: dict):
         overall = m[m["scope"] == "overall"]
         if len(overall):
             r = overall.iloc[0]
-            n, hits = int(r["n"]), int(r["tp"] + r["tn"])
-            low, high = wilson_interval(hits, n)
+            n, low, high = int(r["n"]), r["accuracy_low"], r["accuracy_high"]
             rows.append(
                 (
                     "classification accuracy",
-                    f"{100 * hits / n:.1f} % of {n} landings (95 % Wilson interval "
+                    f"{100 * r['accuracy']:.1f} % of {n} landings (95 % Wilson interval "
                     f"{100 * low:.1f}–{100 * high:.1f} %; the paper reports 93.0 %)",
                 )
             )

@@ -6,15 +6,16 @@ Paper protocol (docs/model.md §9): per subject 20 vertical jumps (stiffness) an
 - vertical jumps: x0 ~ N(0.03, 0.01) m (the standing CoM offset), vx0 ~ N(0, 0.03) m/s, the feet
   landing within about 1 cm of where they took off;
 - forward jumps, one plan per subject shared by every condition (:func:`forward_plan`), aimed
-  at target distances marked on the belt (``DEFAULT_TARGETS_M`` = 0.20, 0.35, 0.50 m, in
+  at target distances marked on the belt (``DEFAULT_TARGETS_M`` = 0.20, 0.40, 0.60 m, in
   rotation: jump i aims at target i mod k). A target distance d is the distance between the
   take-off and the landing ankle position, ``d = takeoff_x + vx0 * flight - x0``. The aim is
   the vx0 at which a jump landing in the middle of the model's stable band of x0
   ``[lower(vx0), upper(vx0)]`` (the stable domain of the subject's nominal ModelParams without
   control, :func:`pipeline.model.domain.stable_domain`) with the mean take-off offset and the
   nominal flight covers d (:func:`aimed_vx0`); the human scatters around it:
-  ``vx0 ~ N(aim, 0.05 m/s)`` and ``x0 = lower + s (upper - lower)`` with ``s ~ N(0.5, 0.35)``,
-  so about a seventh of the landings fall outside the model's domain; the truth records each
+  ``vx0 ~ N(aim, 0.04 m/s)`` and ``x0 = lower + s (upper - lower)`` with ``s ~ N(0.5, 0.12)``
+  for a well-judged jump, while one jump in five (``MISJUDGED_SHARE``) is misjudged and lands
+  ahead of the band, ``s ~ U(1.02, 1.30)``; the truth records each
   jump's target and the distance flown. The virtual human's CoP is held at the heel for the
   first tens of ms and is noisy (:func:`pipeline.synth.trial.human_cop_law`), so its outcome and
   the model's verdict do not always agree (how often: docs/validation.md "Virtual sessions");

@@ -83,6 +83,7 @@ def _sink(inputs, params, out):
 
 
 def test_a_cached_chain_reads_no_result_and_a_rerun_reads_only_what_it_needs(tmp_path):
+    LOADS.clear()
     source = Stage(1, "source", "session", _source)
     sink = Stage(2, "sink", "session", _sink, needs=("source",))
     first = run_chain([source, sink], tmp_path, "u", {}, {"in": "h"}, {"source": {}, "sink": {}})
@@ -91,6 +92,13 @@ def test_a_cached_chain_reads_no_result_and_a_rerun_reads_only_what_it_needs(tmp
     assert [o.status for o in second.outcomes] == ["cached", "cached"]
     assert all(o.loaded is None for o in second.outcomes)  # nothing read
     assert second.result("sink") == first.result("sink")  # read on demand, the same value
+    assert LOADS == ["sink ran"]  # the cached chain ran nothing
+    # a changed parameter of the sink reruns the sink alone, on the stored source result
+    third = run_chain(
+        [source, sink], tmp_path, "u", {}, {"in": "h"}, {"source": {}, "sink": {"k": 1}}
+    )
+    assert [o.status for o in third.outcomes] == ["cached", "ran"]
+    assert LOADS == ["sink ran", "sink ran"] and third.result("sink") == first.result("sink")
     # an outcome sent to another process leaves its stored result behind
     sent = pickle.loads(pickle.dumps(first.outcome("source")))
     assert sent.loaded is None and sent.result.curves[0].time.shape == (500,)

@@ -11,7 +11,7 @@ import pytest
 
 from pipeline import __version__
 from pipeline.io.atomic import save_figure
-from pipeline.report.pdf import Section, build_report, format_value, header
+from pipeline.report.pdf import TEXT_CELL_CHARS, Section, build_report, format_value, header
 
 
 def _figure(width_in: float, height_in: float, label: str):
@@ -192,7 +192,7 @@ def test_format_value_rounds_by_unit(column, value, text):
 
 def test_long_text_cells_are_shortened():
     text = format_value("evidence", "left foot stepped 0.21 m forward at 0.45 s after touchdown")
-    assert len(text) == 44 and text.endswith("…")
+    assert len(text) == TEXT_CELL_CHARS and text.endswith("…")
 
 
 def test_a_constant_long_text_column_goes_to_the_caption(tmp_path):
