@@ -359,6 +359,44 @@ def test_kinect_joint_far_away_is_refused_by_the_reader(study):
     assert "WRIST_LEFT is at [1e+300" in problem and "within 100 m of the camera" in problem
 
 
+EMPTY_FRAMES = 200_000
+EMPTY_FRAMES_MAX_RSS_MIB = 600
+"""Peak memory of ``validate`` on a session whose Kinect file holds ``EMPTY_FRAMES`` frames
+without a body: the reader's output arrays (1.8 kB a frame, 350 MiB) and the interpreter
+(about 50 MiB) fit: 400 MiB. The reader that parsed the whole document and built the joint
+arrays three times took 770 MiB."""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ru_maxrss in KiB")
+def test_many_kinect_frames_without_a_body_cost_only_the_output_arrays(study):
+    session = study.parent / "S1" / "vertical"
+    manifest = json.loads((session / "session.json").read_text())
+    (session / manifest["files"].pop("treadmill")).unlink()  # its log would not overlap
+    (session / "session.json").write_text(json.dumps(manifest))
+    path = _kinect(session)
+    doc = json.loads(path.read_text())
+    t0 = doc.pop("frames")[0]["timestamp_usec"]
+    frames = ", ".join(
+        f'{{"bodies": [], "timestamp_usec": {t0 + i * 1_000_000 // 30}}}'
+        for i in range(EMPTY_FRAMES)
+    )
+    path.write_text(json.dumps(doc)[:-1] + f', "frames": [{frames}]}}')
+    peak = (  # the CLI in a child of a child, so that only its own peak is read
+        "import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True); "
+        "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
+    )
+    res = subprocess.run(
+        [sys.executable, "-c", peak, *_jumplab("validate", session)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    *output, kib = res.stdout.splitlines()
+    assert not [line for line in output if f"{path}" in line], output  # no problem, no warning
+    assert int(kib) / 1024 < EMPTY_FRAMES_MAX_RSS_MIB, output
+
+
 @pytest.mark.parametrize("value", ["NaN", "Infinity", "-Infinity", "1e6"])
 def test_clock_offset_not_finite_or_absurd_is_a_manifest_error(study, tmp_path, value):
     session = study.parent / "S1" / "vertical"

@@ -14,6 +14,7 @@ body object (their ids lost: kept as ambiguous).
 
 from __future__ import annotations
 
+from array import array
 from pathlib import Path
 from typing import Any
 
@@ -99,20 +100,22 @@ def normalise_floor(value: Any) -> dict | None:
 class FrameCollector:
     """Accumulates what the frames hold; bodies are kept per frame until the subject is chosen.
 
-    Per frame ``i`` (in the order given): ``time_us[i]`` (µs), ``frame_id[i]``, ``bodies[i]``
-    as ``(body_id, positions mm (J, 3), orientations w x y z (J, 4), confidence (J,))``;
-    ``ambiguous[i]`` holds the candidates of a frame whose bodies lost their ids (then
-    ``bodies[i]`` is empty), ``imu[i]`` the (acc m/s², gyro rad/s) sample. A bad frame raises
-    :class:`JumplabError` naming ``path`` and the frame.
+    Per frame ``i`` (in the order given): ``time_us[i]`` (µs) and ``frame_id[i]`` (int64
+    arrays); only the frames that hold something have an entry in the dicts: ``bodies[i]``
+    as ``(body_id, positions mm (J, 3), orientations w x y z (J, 4), confidence (J,))``,
+    ``ambiguous[i]`` the candidates of a frame whose bodies lost their ids (then no
+    ``bodies[i]``), ``imu[i]`` the (acc m/s², gyro rad/s) sample. So memory follows the
+    content, plus 16 bytes a frame. A bad frame raises :class:`JumplabError` naming ``path``
+    and the frame.
     """
 
     def __init__(self, path: Path, names: list[str]):
         self.path = path
         self.names = names
         self.n_joints = len(names)
-        self.time_us: list[int] = []
-        self.frame_id: list[int] = []
-        self.bodies: list[list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = []
+        self.time_us = array("q")
+        self.frame_id = array("q")
+        self.bodies: dict[int, list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = {}
         self.ambiguous: dict[int, list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = {}
         self.imu: dict[int, tuple[list[float], list[float]]] = {}
         self.has_confidence = False
@@ -124,18 +127,17 @@ class FrameCollector:
         return f"frame {i}" + (f" (frame_id {fid})" if fid is not None else "")
 
     def add(self, frame: Any) -> None:
+        i = len(self.time_us)
         try:
-            self._add(frame)
+            self._add(frame, i)
         except (TypeError, ValueError, OverflowError) as err:
-            i = len(self.bodies)
             raise JumplabError(
                 f"unexpected value in the frame ({err})",
                 path=self.path,
                 where=self.where(i, frame),
             ) from None
 
-    def _add(self, frame: Any) -> None:
-        i = len(self.time_us)
+    def _add(self, frame: Any, i: int) -> None:
         if not isinstance(frame, dict):
             raise JumplabError("expected a frame object", path=self.path, where=self.where(i))
         try:
@@ -164,7 +166,8 @@ class FrameCollector:
         if len(found) > 1 and any(b[0] is None for b in found):
             self.ambiguous[i] = [b[1:] for b in found]
             found = []
-        self.bodies.append([b[1:] for b in found])
+        if found:
+            self.bodies[i] = [b[1:] for b in found]
         imu = frame.get("imu")
         if imu is not None:
             vec = _imu_vectors(imu)

@@ -10,6 +10,9 @@ Both containers of body frames use this module: the Kinect JSON reader
 Positions that look like metres (median pelvis distance from the camera under
 ``METRES_SUSPECT_MM`` "mm") or like another unit (median PELVIS-HEAD distance outside
 ``TRUNK_RANGE_MM``) are refused: the SDK always writes millimetres.
+
+The subject's joints are kept only for the frames that hold them until the full-length arrays
+(one row a frame, NaN without a body) are filled once, with no full-size intermediate.
 """
 
 from __future__ import annotations
@@ -56,8 +59,9 @@ def frames_to_timeseries(
 
 class FrameAccumulator:
     """Builds the :func:`read_kinect_json` TimeSeries from frame dicts given one at a time
-    (the MCAP reader's ``/kinect/body`` messages). ``top`` holds the top-level keys
-    (``joint_names``, ``k4abt_sdk_version``, ...); ``source`` names the file in messages."""
+    (the JSON file's frames, the MCAP reader's ``/kinect/body`` messages). ``top`` holds the
+    top-level keys (``joint_names``, ``k4abt_sdk_version``, ...); ``source`` names the file in
+    messages."""
 
     def __init__(self, source: Path, top: dict):
         self.source, self.top = Path(source), top
@@ -151,30 +155,32 @@ def _build(
         warnings += gap_warnings(time_s, what="frame")
 
     pelvis = names.index("PELVIS")
-    all_ids = sorted({b[0] for bodies in col.bodies for b in bodies})
+    all_ids = sorted({b[0] for bodies in col.bodies.values() for b in bodies})
     for cands in col.ambiguous.values():
         all_ids = sorted(set(all_ids) | {c[0] for c in cands})
     chain, seed = choose_chain(col, time_s, pelvis, subject, expected)
-
-    pos = np.full((n, nj, 3), np.nan)
-    ori = np.full((n, nj, 4), np.nan)
-    conf = np.full((n, nj), -1, dtype=np.int8)
-    body_id = np.full(n, -1, dtype=np.int64)
     chain_set = set(chain)
-    for i, bodies in enumerate(col.bodies):
-        for bid, p, o, c in bodies:
-            if bid in chain_set:
-                pos[i], ori[i], conf[i], body_id[i] = p, o, c, bid
-                break
+    track = {}  # frame -> the subject's (body id, positions mm, orientations, confidence)
+    for i, bodies in col.bodies.items():
+        body = next((b for b in bodies if b[0] in chain_set), None)
+        if body is not None:
+            track[i] = body
     if col.ambiguous:
-        refused = resolve_ambiguous(col, pos, ori, conf, body_id, pelvis, expected, time_s)
+        refused = resolve_ambiguous(col, track, pelvis, expected, time_s)
         msg = f"{len(col.ambiguous)} frames hold several bodies with their ids lost"
         if refused:
             msg += f"; {refused} of them could not be told apart and are left empty"
         warnings.append(msg)
-    pos_m = pos / 1000.0
+    rows = np.array(sorted(track), dtype=np.int64)
+    ids = np.empty(len(rows), dtype=np.int64)
+    pos = np.empty((len(rows), nj, 3))
+    ori_rows = np.empty((len(rows), nj, 4))
+    conf_rows = np.empty((len(rows), nj), dtype=np.int8)
+    for k, i in enumerate(rows):
+        ids[k], pos[k], ori_rows[k], conf_rows[k] = track[i]
+    del track
 
-    have = body_id >= 0
+    have = ids >= 0  # a body without body_id (-1) fills its frame but is not counted
     if have.any():
         median_mm = float(np.median(np.linalg.norm(pos[have, pelvis], axis=1)))
         if median_mm < METRES_SUSPECT_MM:
@@ -201,18 +207,17 @@ def _build(
     if followed:
         warnings.append(f"body id changed mid-session; followed ids {chain} by position")
     ignored = [b for b in all_ids if b not in chain_set]
-    if ignored and col.bodies:
+    if ignored:
         warnings.append(f"other bodies ignored: ids {ignored}")
     if col.imu_unreadable:
         warnings.append(f"{col.imu_unreadable} frames have an imu entry in an unknown layout")
 
-    data: dict[str, np.ndarray] = {name: np.ascontiguousarray(pos_m[:, j]) for j, name in
-                                   enumerate(names)}  # fmt: skip
+    data = {name: _spread(n, rows, pos[:, j] / 1000.0) for j, name in enumerate(names)}
     units = dict.fromkeys(names, "m")
-    data["joint_confidence"] = conf
-    data["joint_orientation"] = ori
+    data["joint_confidence"] = _spread(n, rows, conf_rows, fill=-1)
+    data["joint_orientation"] = _spread(n, rows, ori_rows)
     data["frame_id"] = frame_id
-    data["body_id"] = body_id
+    data["body_id"] = _spread(n, rows, ids, fill=-1)
     units.update(joint_confidence="", joint_orientation="", frame_id="", body_id="")
     if col.imu:
         acc = np.full((n, 3), np.nan)
@@ -247,6 +252,13 @@ def _build(
         "warnings": warnings,
     }
     return TimeSeries(time_s, data, units, [], info)
+
+
+def _spread(n: int, rows: np.ndarray, values: np.ndarray, fill: float = np.nan) -> np.ndarray:
+    """``values`` (one per row) at ``rows`` of an ``n``-frame array filled with ``fill``."""
+    out = np.full((n, *values.shape[1:]), fill, dtype=values.dtype)
+    out[rows] = values
+    return out
 
 
 def _top_floor(path: Path, top: dict) -> dict | None:

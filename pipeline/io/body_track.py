@@ -33,7 +33,7 @@ def choose_chain(
     position in metres, depth-camera frame); ``pelvis`` is the PELVIS column of the joints.
     Ids are stitched within ``STITCH_BASE_M + STITCH_SPEED_MPS * gap_s``."""
     tracks: dict[int, list[int]] = {}
-    for i, bodies in enumerate(col.bodies):
+    for i, bodies in col.bodies.items():
         for body_id, *_ in bodies:
             tracks.setdefault(body_id, []).append(i)
     if not tracks:
@@ -105,10 +105,7 @@ def choose_chain(
 
 def resolve_ambiguous(
     col: FrameCollector,
-    pos: np.ndarray,
-    ori: np.ndarray,
-    conf: np.ndarray,
-    body_id: np.ndarray,
+    track: dict[int, tuple[int, np.ndarray, np.ndarray, np.ndarray]],
     pelvis: int,
     expected: np.ndarray | None,
     time_s: np.ndarray,
@@ -117,14 +114,15 @@ def resolve_ambiguous(
     position in the closest resolved frame; refuse (leave empty) when two candidates are
     both plausible or none is. Returns the number refused.
 
-    ``pos`` (n, J, 3) mm, ``ori``, ``conf`` and ``body_id`` (-1: no body) are the subject's
-    arrays, filled in place; ``expected`` (m) stands in when no frame is resolved."""
+    ``track`` maps a frame to the subject's (body id, positions mm (J, 3), orientations,
+    confidence), filled in place; a frame counts as resolved when its body id is >= 0.
+    ``expected`` (m) stands in when no frame is resolved."""
     refused = 0
     for i in sorted(col.ambiguous):
-        known = np.flatnonzero(body_id >= 0)
+        known = np.array(sorted(k for k, body in track.items() if body[0] >= 0), dtype=np.int64)
         if len(known):
             j = known[np.argmin(np.abs(known - i))]
-            ref_mm, gap_s = pos[j, pelvis], abs(time_s[i] - time_s[j])
+            ref_mm, gap_s = track[j][1][pelvis], abs(time_s[i] - time_s[j])
         elif expected is not None:
             ref_mm, gap_s = expected * 1000.0, 0.0
         else:
@@ -137,6 +135,5 @@ def resolve_ambiguous(
         if len(inside) != 1:
             refused += 1
             continue
-        bid, p, o, c = cands[int(inside[0])]
-        pos[i], ori[i], conf[i], body_id[i] = p, o, c, bid
+        track[i] = cands[int(inside[0])]
     return refused

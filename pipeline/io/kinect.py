@@ -6,9 +6,15 @@ The layout is the one the Body Tracking SDK's ``offline_processor`` sample write
 ``num_bodies``, ``timestamp_usec``. The field variants of docs/formats.md are accepted
 (:mod:`pipeline.io.body_collect`), including the ``kinect_mocap_studio`` layout.
 
-The regular pretty layout is read frame by frame: the frames array is cut into one text slice
-per frame at the nlohmann frame separator and each slice is parsed with ``orjson``; anything
-irregular falls back to parsing the whole document (same results, more memory).
+The frames are read one at a time: each frame's text is parsed with ``orjson``, handed to the
+collector (which keeps bodies only for the frames that hold one) and dropped, so the reading
+costs the file's text plus 16 bytes a frame, never a Python object tree of the document; the
+returned arrays are full length (one row a frame, NaN without a body). The frames array is cut
+into one text slice per frame at the nlohmann frame separator in the regular pretty layout,
+and by a scan with the standard library's decoder (values dropped once scanned) in any other.
+A document that neither cuts is parsed whole, which locates its JSON error; an error in a
+frame is raised once the rest of the document has parsed, so a file that is not JSON says so
+first, whatever its layout.
 
 Units: positions in the file are millimetres and come out in metres, in the depth-camera frame
 (+X right, +Y down, +Z away from the camera); a file whose positions are in another unit is
@@ -18,8 +24,12 @@ refused (:mod:`pipeline.io.body_frames`). The subject's body track is chosen by
 
 from __future__ import annotations
 
+import json
 import mmap
+import re
+from array import array
 from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -35,63 +45,134 @@ from pipeline.timeseries import TimeSeries
 # "\n" line ends, or "\r\n" when offline_processor ran on Windows (text-mode ofstream)
 _FRAMES_KEY = b'\n    "frames": ['
 _FRAME_START = b"\n        {"
-_FRAME_SEP = b"\n        },\n        {"
-_FRAMES_END = b"\n        }\n    ]"
+_FRAME_CLOSE = b"\n        }"
+_FRAME_SEP = _FRAME_CLOSE + b"," + _FRAME_START
+_FRAMES_END = _FRAME_CLOSE + b"\n    ]"
 _BOM = b"\xef\xbb\xbf"
-
-
-def _fast_frames(path: Path) -> Iterator[dict | None]:
-    """Yield the top-level dict (without frames), then every frame dict, for the regular
-    pretty layout; yield None first when the layout is not the regular one. Raises
-    ``_Irregular`` if a frame slice does not parse."""
-    with open(path, "rb") as fh:
-        gz = fh.read(2) == GZIP_MAGIC
-        buf: Any = (
-            read_input_bytes(path) if gz else mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-        )
-    try:
-        crlf = buf.find(b"\r\n", 0, 4096) >= 0
-
-        def sep(text: bytes) -> bytes:
-            return text.replace(b"\n", b"\r\n") if crlf else text
-
-        frames_key, frame_start, frame_sep, frames_end = map(
-            sep, (_FRAMES_KEY, _FRAME_START, _FRAME_SEP, _FRAMES_END)
-        )
-        key = buf.find(frames_key)
-        start = key + len(frames_key)
-        first = buf[start : start + len(frame_start)]
-        end = buf.rfind(frames_end) if first == frame_start else -1
-        if key < 0 or (first[:1] != b"]" and end < start):
-            yield None
-            return
-        rest = start + 1 if first[:1] == b"]" else end + len(frames_end)
-        try:
-            head = bytes(buf[:key]).removeprefix(_BOM)
-            top = orjson.loads(head + b'\n    "frames": []' + bytes(buf[rest:]))
-        except orjson.JSONDecodeError:
-            top = None
-        yield top if isinstance(top, dict) else None
-        if first[:1] == b"]":
-            return
-        pos = start + len(frame_start)
-        while True:
-            nxt = buf.find(frame_sep, pos, end)
-            stop = end if nxt < 0 else nxt
-            try:
-                yield orjson.loads(b"{" + buf[pos:stop] + b"}")
-            except orjson.JSONDecodeError:
-                raise _Irregular from None
-            if nxt < 0:
-                return
-            pos = nxt + len(frame_sep)
-    finally:
-        if not gz:
-            buf.close()
+_SPACE = re.compile(r"[ \t\n\r]*")
+_AFTER_ITEM = re.compile(r"[ \t\n\r]*([,\]])[ \t\n\r]*")
+_scan = json.JSONDecoder().scan_once  # (text, start) -> (value, end); StopIteration if none
 
 
 class _Irregular(Exception):
-    """The fast path met a layout it does not handle; parse the whole document instead."""
+    """The document cannot be read frame by frame; parse it whole instead."""
+
+
+@contextmanager
+def _document(path: Path) -> Iterator[Any]:
+    """The file's bytes: mapped when plain, inflated when gzip."""
+    with open(path, "rb") as fh:
+        if fh.read(2) == GZIP_MAGIC:
+            yield read_input_bytes(path)
+            return
+        with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+            yield buf
+
+
+def _pretty_frames(buf: Any) -> tuple[dict, Iterator[bytes]] | None:
+    """The top-level dict (``frames`` empty) and each frame's text, for the regular pretty
+    layout; None for any other."""
+    crlf = buf.find(b"\r\n", 0, 4096) >= 0
+
+    def sep(text: bytes) -> bytes:
+        return text.replace(b"\n", b"\r\n") if crlf else text
+
+    frames_key, frame_start, frame_close, frame_sep, frames_end = map(
+        sep, (_FRAMES_KEY, _FRAME_START, _FRAME_CLOSE, _FRAME_SEP, _FRAMES_END)
+    )
+    key = buf.find(frames_key)
+    start = key + len(frames_key)
+    first = buf[start : start + len(frame_start)]
+    empty = first[:1] == b"]"
+    end = buf.rfind(frames_end) if first == frame_start else -1
+    if key < 0 or (not empty and end < start):
+        return None
+    rest = start + 1 if empty else end + len(frames_end)
+    try:
+        head = bytes(buf[:key]).removeprefix(_BOM)
+        top = orjson.loads(head + b'\n    "frames": []' + bytes(buf[rest:]))
+    except orjson.JSONDecodeError:
+        return None
+    if not isinstance(top, dict):
+        return None
+
+    def frames() -> Iterator[bytes]:
+        if empty:
+            return
+        pos = start + len(frame_start) - 1  # at the frame's "{"
+        while True:
+            nxt = buf.find(frame_sep, pos, end)
+            stop = end if nxt < 0 else nxt
+            yield buf[pos : stop + len(frame_close)]
+            if nxt < 0:
+                return
+            pos = nxt + len(frame_sep) - 1
+
+    return top, frames()
+
+
+def _scanned_frames(buf: Any) -> tuple[dict, Iterator[str]]:
+    """The top-level dict (``frames`` empty) and each frame's text, for any layout: the
+    standard library's decoder scans the document value by value (each value dropped once
+    scanned) to find the frames array and its items. Raises ``_Irregular`` when the document
+    is not a JSON object with one ``frames`` array (or nests deeper than the decoder goes)."""
+    starts, stops = array("q"), array("q")  # where each frame's text begins and ends
+    try:
+        text = str(buf, "utf-8").removeprefix("\ufeff")
+        pos = _skip(text, 0)
+        frames_at = frames_end = -1
+        if text[pos] != "{":
+            raise _Irregular
+        pos = _skip(text, pos + 1)
+        while text[pos] != "}":
+            key, pos = _scan(text, pos)
+            pos = _skip(text, pos)
+            if not isinstance(key, str) or text[pos] != ":":
+                raise _Irregular
+            pos = _skip(text, pos + 1)
+            if key == "frames":
+                if frames_at >= 0 or text[pos] != "[":
+                    raise _Irregular
+                frames_at, pos = pos, _items(text, pos, starts, stops)
+                frames_end = pos
+            else:
+                pos = _scan(text, pos)[1]
+            pos = _skip(text, pos)
+            if text[pos] == ",":
+                pos = _skip(text, pos + 1)
+                if text[pos] == "}":
+                    raise _Irregular
+            elif text[pos] != "}":
+                raise _Irregular
+        if frames_at < 0 or _skip(text, pos + 1) != len(text):
+            raise _Irregular
+        top = orjson.loads(text[:frames_at] + "[]" + text[frames_end:])
+    except (StopIteration, ValueError, RecursionError, IndexError):  # not JSON, not UTF-8, too deep
+        raise _Irregular from None
+    return top, (text[a:b] for a, b in zip(starts, stops, strict=True))
+
+
+def _skip(text: str, pos: int) -> int:
+    """The position of the first non-whitespace character at or after ``pos``."""
+    return _SPACE.match(text, pos).end()
+
+
+def _items(text: str, pos: int, starts: array, stops: array) -> int:
+    """Scan the JSON array opening at ``pos``, appending where each item begins and ends to
+    ``starts`` and ``stops``; the position after the array."""
+    pos = _skip(text, pos + 1)
+    if text[pos] == "]":
+        return pos + 1
+    while True:
+        stop = _scan(text, pos)[1]
+        starts.append(pos)
+        stops.append(stop)
+        after = _AFTER_ITEM.match(text, stop)
+        if after is None:
+            raise _Irregular
+        pos = after.end()
+        if after[1] == "]":
+            return pos
 
 
 def _load_document(path: Path) -> dict:
@@ -119,6 +200,42 @@ def _load_document(path: Path) -> dict:
             path=path,
         )
     return doc
+
+
+def _collected(path: Path) -> FrameAccumulator:
+    """The frames collected one at a time, cut at the pretty layout's separators or else by
+    the scan; ``_Irregular`` when the document must be parsed whole."""
+    with _document(path) as buf:
+        pretty = _pretty_frames(buf)
+        if pretty is not None:
+            try:
+                return _collect(path, *pretty)
+            except _Irregular:  # a frame the separators cut wrongly: scan instead
+                pass
+        return _collect(path, *_scanned_frames(buf))
+
+
+def _collect(path: Path, top: dict, texts: Iterator[bytes | str]) -> FrameAccumulator:
+    """Parse and collect each frame's text; the first error in the frames is raised after
+    the last frame has parsed (``_Irregular`` when one does not)."""
+    error: JumplabError | None = None
+    try:
+        acc = FrameAccumulator(path, top)
+    except JumplabError as err:
+        error = err
+    for text in texts:
+        try:
+            frame = orjson.loads(text)
+        except orjson.JSONDecodeError:
+            raise _Irregular from None
+        if error is None:
+            try:
+                acc.add(frame)
+            except JumplabError as err:
+                error = err
+    if error is not None:
+        raise error
+    return acc
 
 
 def read_kinect_json(
@@ -163,21 +280,11 @@ def read_kinect_json(
         expected = np.asarray(expected_position_m, dtype=float).reshape(3)
     with open_input(path):  # permission / emptiness checks before any parsing
         pass
-
-    frames = _fast_frames(path)
     try:
-        top = next(frames)
-        acc = FrameAccumulator(path, top) if top is not None else None
-        if acc is not None:
-            for frame in frames:
-                acc.add(frame)
+        acc = _collected(path)
     except _Irregular:
-        acc = None
-    finally:
-        frames.close()
-    if acc is None:
         top = _load_document(path)
         if not isinstance(top["frames"], list):
-            raise JumplabError("frames must be a list", path=path, where="field frames")
+            raise JumplabError("frames must be a list", path=path, where="field frames") from None
         return frames_to_timeseries(path, top, top["frames"], subject=subject, expected=expected)
     return acc.finish(subject=subject, expected=expected)

@@ -341,14 +341,36 @@ def test_bad_value_type_names_the_frame(tmp_path):
         read_kinect_json(path)
 
 
-@pytest.mark.parametrize("newline", ["\n", "\r\n"])
-def test_sdk_layout_uses_the_frame_by_frame_path(tmp_path, monkeypatch, newline):
-    """LF and Windows CRLF files of the SDK layout never need the whole-document parser."""
+def test_bad_imu_names_its_own_frame(tmp_path):
+    """An error after the frame's bodies were kept names that frame, not the next."""
+    frames = [frame(i, [body(1, [0, -100, 2500])]) for i in range(3)]
+    frames[1]["imu"] = {"acc_sample": [1.0, 2.0], "gyro_sample": [0.0, 0.0, 0.0]}
+    path = write_kinect_json(tmp_path / "k.json", frames)
+    with pytest.raises(JumplabError, match=r"k\.json, frame 1 \(frame_id 1\): unexpected value"):
+        read_kinect_json(path)
+
+
+LAYOUTS = {
+    "sdk": lambda text: text,
+    "sdk-crlf": lambda text: text.replace(b"\n", b"\r\n"),
+    "compact": lambda text: json.dumps(json.loads(text)).encode(),
+    "tight-frames-first": lambda text: json.dumps(
+        dict(sorted(json.loads(text).items(), key=lambda kv: kv[0] != "frames")),
+        separators=(",", ":"),
+    ).encode(),
+    "indent2-bom": lambda text: b"\xef\xbb\xbf" + json.dumps(json.loads(text), indent=2).encode(),
+}
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_valid_files_are_read_frame_by_frame(tmp_path, monkeypatch, layout):
+    """The SDK layout (LF or Windows CRLF) and any other layout of valid JSON never need the
+    whole-document parser, and read as the SDK layout does."""
     rng = np.random.default_rng(4)
     frames = [frame(i, [body(1, [0, -100, 2500], rng)] if i % 3 else []) for i in range(9)]
     lf = write_kinect_json(tmp_path / "lf.json", frames)
     path = tmp_path / "file.json"
-    path.write_bytes(lf.read_bytes().replace(b"\n", newline.encode()))
+    path.write_bytes(LAYOUTS[layout](lf.read_bytes()))
     reference = read_kinect_json(lf)
 
     def whole_document(*args, **kwargs):
@@ -358,6 +380,34 @@ def test_sdk_layout_uses_the_frame_by_frame_path(tmp_path, monkeypatch, newline)
     ts = read_kinect_json(path)
     for name in reference.channels:
         np.testing.assert_array_equal(ts[name], reference[name])
+
+
+@pytest.mark.parametrize("layout", ["sdk", "compact"])
+def test_a_bad_frame_is_reported_after_the_json_error_of_the_file(tmp_path, layout):
+    """Read frame by frame, a file still says first that it is not JSON (here: cut short)."""
+    frames = [frame(i, [body(1, [0, -100, 2500])]) for i in range(6)]
+    frames[1]["bodies"][0]["joint_positions"].pop()
+    text = LAYOUTS[layout](write_kinect_json(tmp_path / "k.json", frames).read_bytes())
+    whole, cut = tmp_path / "whole.json", tmp_path / "cut.json"
+    whole.write_bytes(text)
+    cut.write_bytes(text[:-100])
+    with pytest.raises(JumplabError, match=r"frame 1 \(frame_id 1\): expected 32 joint positions"):
+        read_kinect_json(whole)
+    with pytest.raises(
+        JumplabError, match=r"invalid JSON: .* \(the file ends early: truncated\?\)"
+    ):
+        read_kinect_json(cut)
+
+
+@pytest.mark.parametrize("layout", ["sdk", "compact"])
+def test_deep_nesting_is_a_located_json_error(tmp_path, layout):
+    frames = [frame(i, [body(1, [0, -100, 2500])]) for i in range(3)]
+    frames[1]["note"] = "DEEP"
+    text = LAYOUTS[layout](write_kinect_json(tmp_path / "k.json", frames).read_bytes())
+    path = tmp_path / "deep.json"
+    path.write_bytes(text.replace(b'"DEEP"', b"[" * 100_000 + b"]" * 100_000))
+    with pytest.raises(JumplabError, match=r"deep\.json, line \d+: invalid JSON: depth limit"):
+        read_kinect_json(path)
 
 
 def test_truncated_gzip(tmp_path):
