@@ -2,7 +2,7 @@
 
 One small generated study (1 subject, 2 vertical + 2 forward jumps) is written once for the
 module; each case mutates a copy and runs ``validate`` / ``run`` / ``study`` through click's
-CliRunner, or the ``jumplab`` process itself where signals are involved.
+CliRunner, or the ``jumplab`` process itself where signals or its peak memory are involved.
 """
 
 from __future__ import annotations
