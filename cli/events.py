@@ -37,11 +37,12 @@ COLUMNS = {
 )
 @click.option(
     "--insole-samples",
-    type=click.Choice(["interval_mean", "point"]),
-    default="interval_mean",
+    type=click.Choice(["point", "interval_mean"]),
+    default="point",
     show_default=True,
-    help="What a sample is: the mean force over its interval, or the force at its time "
-    "(sets the sub-sample timing of take-off and touchdown).",
+    help="What a sample is: the force at its time, or the mean force over its interval "
+    "(sets the sub-sample timing of take-off and touchdown; as the events stage's "
+    "insole_samples).",
 )
 def events(
     insole_file: Path, as_json: bool, body_weight_N: float | None, insole_samples: str

@@ -14,9 +14,9 @@ or meets (touchdown) the noise floor of the flight itself:
    above the level is the last loaded sample before take-off (A); from the interior's last
    sample forward, the first sample above it is the first loaded sample after touchdown (A).
    Walking outward from inside the flight, noise spikes within the flight never end it.
-3. **Sub-sample time.** By default (``samples = "interval_mean"``) each sample is read as the
-   mean force over its interval, centred on its time (an insole integrates over its sampling interval; at 1 kHz the difference from a
-   point sample is below 1 ms). The event lies inside A or, at take-off, possibly in the next
+3. **Sub-sample time.** With ``samples = "interval_mean"`` each sample is read as the mean
+   force over its interval, centred on its time (a sensor that integrates over its sampling
+   interval; at 1 kHz the difference from a point sample is below 1 ms). The event lies inside A or, at take-off, possibly in the next
    sample, whose small share of the tail is below the level. Near the event the force above
    the floor is modelled as a power of the time from it, ``F - floor ∝ |t - t*|^p``:
    ``p = TAKEOFF_EXPONENT`` (2: the foot rolls off the toes, force and its rate vanish
@@ -31,9 +31,12 @@ or meets (touchdown) the noise floor of the flight itself:
    sliver the next sample's own excess implies by the same model (at most 2): a push that does
    not fall towards its end (its peak in A, at 10–20 Hz) is released at the end of A.
 
-With ``samples = "point"`` each sample is the force at its time: the same power laws and
-reference samples give the event's distance ``u`` (in intervals, within [0, 1]) from the
-event sample directly, ``(u / (u + ref))^p`` = the ratio of their excesses, no slivers.
+With ``samples = "point"`` (the default) each sample is the force at its time: the same power
+laws and reference samples give the event's distance ``u`` (in intervals, within [0, 1]) from
+the event sample directly, ``(u / (u + ref))^p`` = the ratio of their excesses, no slivers.
+Point samples are the default because the leg compression (:mod:`pipeline.leg_kinematics`)
+reads the same force as instants: one reading of an insole sample in the whole pipeline
+(docs/model.md §13). Moticon does not document which one the OpenGo's is.
 
 The exponents and the choice of reference samples were set on the force-plate jumps of
 ``tests/data`` (docs/validation.md "Event timing against force plates"), the only real jumps
@@ -66,7 +69,7 @@ class FlightFloor:
     sd_N: float
     level_above_N: float
     interior: tuple[int, int]
-    samples: str = "interval_mean"
+    samples: str = "point"
 
     def loaded(self, value: float) -> bool:
         """Whether a force (N) is above the floor's level (False for NaN)."""
@@ -82,7 +85,7 @@ def flight_floor(
     margin_s: float,
     floor_sd: float,
     floor_min_N: float,
-    samples: str = "interval_mean",
+    samples: str = "point",
 ) -> FlightFloor | None:
     """The floor of the flight whose coarse flight samples are ``first_flight`` up to (not
     including) ``first_contact`` on the uniform times ``t`` (s) and force ``f`` (N); None when

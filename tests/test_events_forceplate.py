@@ -139,6 +139,10 @@ def write_export(
 
 
 def events_json(path: Path, *options: str) -> dict:
+    """``jumplab events --json`` of an export; read as the interval means :func:`write_export`
+    writes unless ``options`` say how."""
+    if "--insole-samples" not in options:
+        options = (*options, "--insole-samples", "interval_mean")
     res = invoke("events", path, "--json", *options)
     assert res.exit_code == 0, res.output
     return json.loads(res.output)

@@ -8,6 +8,7 @@ import pytest
 
 from pipeline.constants import GRAVITY_MPS2 as G
 from pipeline.events import detect_jumps
+from pipeline.jump_timing import SAMPLE_KINDS
 from pipeline.report.quality import quality_sections
 from pipeline.stages import defaults
 from pipeline.timeseries import TimeSeries
@@ -51,14 +52,20 @@ def fly_and_land(t: np.ndarray, f: np.ndarray, takeoff: float, touchdown: float)
     return f
 
 
-def insoles(force_fn, duration_s: float, rate_hz: float, *, offset_N=(0.0, 0.0), seed=0):
-    """Both insoles reading half of ``force_fn(t)`` (N) each, as the mean over each sample's
-    interval, plus an unloaded offset and 1 N of noise, rounded to 1 N."""
+def insoles(
+    force_fn, duration_s: float, rate_hz: float, *, offset_N=(0.0, 0.0), seed=0, samples="point"
+):
+    """Both insoles reading half of ``force_fn(t)`` (N) each — at each sample's time
+    (``samples = "point"``) or as the mean over its interval (``"interval_mean"``) — plus an
+    unloaded offset and 1 N of noise, rounded to 1 N."""
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, duration_s, 1.0 / rate_hz)
-    per = max(int(FINE_HZ / rate_hz), 1)
-    sub = t[:, None] + ((np.arange(per) + 0.5) / per - 0.5)[None, :] / rate_hz
-    total = force_fn(sub).mean(axis=1)
+    if samples == "point":
+        total = force_fn(t.copy())
+    else:
+        per = max(int(FINE_HZ / rate_hz), 1)
+        sub = t[:, None] + ((np.arange(per) + 0.5) / per - 0.5)[None, :] / rate_hz
+        total = force_fn(sub).mean(axis=1)
     data = {
         f"{side}_force_N": np.round(total / 2 + off + rng.normal(0, 1.0, len(t)))
         for side, off in zip(("left", "right"), offset_N, strict=True)
@@ -83,17 +90,22 @@ def squat_jump(peak: float, t_push: float = 2.0, T: float = 0.45):
     return force, v_to, takeoff, touchdown
 
 
+@pytest.mark.parametrize("samples", SAMPLE_KINDS)
 @pytest.mark.parametrize("rate_hz", [1000.0, 100.0, 50.0])
-def test_takeoff_velocity_and_both_heights_recovered(rate_hz):
+def test_takeoff_velocity_and_both_heights_recovered(rate_hz, samples):
     force, v_to, takeoff, touchdown = squat_jump(2.0)
     assert 2.0 < v_to < 2.8  # a 0.2-0.4 m jump
     # the insoles read 9 and 14 N unloaded: the flight's floor, not the weight
-    ts = insoles(force, touchdown + 3.0, rate_hz, offset_N=(9.0, 14.0), seed=int(rate_hz))
-    found = detect_jumps(ts, **EVENTS)
+    ts = insoles(
+        force, touchdown + 3.0, rate_hz, offset_N=(9.0, 14.0), seed=int(rate_hz), samples=samples
+    )
+    found = detect_jumps(ts, **{**EVENTS, "insole_samples": samples})
     (jump,) = found.jumps
     truth_h = v_to**2 / (2 * G)
-    assert jump.takeoff_s == pytest.approx(takeoff, abs=0.004)
-    assert jump.touchdown_s == pytest.approx(touchdown, abs=0.004)
+    # point samples say less about an edge between two of them than interval means do
+    events_s = 0.004 if samples == "interval_mean" else 0.006
+    assert jump.takeoff_s == pytest.approx(takeoff, abs=events_s)
+    assert jump.touchdown_s == pytest.approx(touchdown, abs=events_s)
     assert jump.takeoff_velocity_mps == pytest.approx(v_to, abs=0.04)
     assert jump.jump_height_impulse_m == pytest.approx(truth_h, abs=0.01)
     assert jump.jump_height_flight_m == pytest.approx(truth_h, abs=0.01)
@@ -103,15 +115,20 @@ def test_takeoff_velocity_and_both_heights_recovered(rate_hz):
     assert jump.contact_time_s is None and jump.rsi is None
 
 
+@pytest.mark.parametrize("samples", SAMPLE_KINDS)
 @pytest.mark.parametrize("rate_hz", [10.0, 20.0, 25.0])
-def test_low_rates_keep_the_events_within_a_third_of_a_sample(rate_hz):
-    """At 10–25 Hz a landing's rise and a push's release fit in one or two samples."""
+def test_low_rates_keep_the_events_within_a_third_of_a_sample(rate_hz, samples):
+    """At 10–25 Hz a landing's rise and a push's release fit in one or two samples: interval
+    means still place the events within a third of a sample and hold the push's impulse;
+    point samples only bound an edge by the samples either side of it (half a sample)."""
     force, v_to, takeoff, touchdown = squat_jump(2.0)
-    ts = insoles(force, touchdown + 3.0, rate_hz, offset_N=(9.0, 14.0), seed=1)
-    (jump,) = detect_jumps(ts, **EVENTS).jumps
-    assert jump.takeoff_s == pytest.approx(takeoff, abs=0.3 / rate_hz)
-    assert jump.touchdown_s == pytest.approx(touchdown, abs=0.3 / rate_hz)
-    assert jump.jump_height_impulse_m == pytest.approx(v_to**2 / (2 * G), abs=0.015)
+    ts = insoles(force, touchdown + 3.0, rate_hz, offset_N=(9.0, 14.0), seed=1, samples=samples)
+    (jump,) = detect_jumps(ts, **{**EVENTS, "insole_samples": samples}).jumps
+    share = 0.3 if samples == "interval_mean" else 0.5
+    assert jump.takeoff_s == pytest.approx(takeoff, abs=share / rate_hz)
+    assert jump.touchdown_s == pytest.approx(touchdown, abs=share / rate_hz)
+    if samples == "interval_mean":
+        assert jump.jump_height_impulse_m == pytest.approx(v_to**2 / (2 * G), abs=0.015)
 
 
 def test_rebound_contact_time_and_rsi():
@@ -134,7 +151,9 @@ def test_rebound_contact_time_and_rsi():
         return fly_and_land(t, f, takeoff, touchdown)
 
     assert v_to > 1.0
-    found = detect_jumps(insoles(force, touchdown + 3.0, 100.0), **EVENTS)
+    # the rebound's contact starts with a step to 1 BW, which only interval means can time
+    means = {**EVENTS, "insole_samples": "interval_mean"}
+    found = detect_jumps(insoles(force, touchdown + 3.0, 100.0, samples="interval_mean"), **means)
     drop_jump, rebound = found.jumps
     assert drop_jump.flight_s == pytest.approx(drop, abs=0.01)
     assert rebound.contact_time_s == pytest.approx(contact, abs=0.01)

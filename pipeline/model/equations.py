@@ -84,7 +84,7 @@ def leg_damping(stiffness_N_per_m, mass_kg, damping_ratio):
     return 2 * damping_ratio * np.sqrt(stiffness_N_per_m * mass_kg)
 
 
-DESCENT_DAMPING_ONSET_M = 0.01
+DESCENT_DAMPING_ONSET_M = 0.03
 """Descent damping builds up linearly over this much compression (m), so that the force does
 not jump at touchdown (docs/model.md §3)."""
 

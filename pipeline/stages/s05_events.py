@@ -45,9 +45,10 @@ PARAMS = {
     ),
     "floor_min_N": Param(2.0, "... and at least this much (N)", ge=0.0, le=5000.0),
     "insole_samples": Param(
-        "interval_mean",
-        "what an insole sample is: 'interval_mean' (the mean force over its interval) or "
-        "'point' (the force at its time); sets the sub-sample event timing (docs/model.md §13)",
+        "point",
+        "what an insole sample is: 'point' (the force at its time, as the leg compression reads "
+        "it) or 'interval_mean' (the mean force over its interval); sets the sub-sample event "
+        "timing (docs/model.md §13)",
         choices=("point", "interval_mean"),
     ),
     "peak_window_s": Param(

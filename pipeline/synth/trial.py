@@ -41,7 +41,7 @@ from pipeline.synth.recovery import SETTLE_S, recover, settle, walk
 from pipeline.synth.timeline import Builder, Timeline, bump, quintic, smoothstep
 
 LEGS_READY_SHARE = 0.7
-DESCENT_DAMPING_PER_RESPONSE = 0.05
+DESCENT_DAMPING_PER_RESPONSE = 0.06
 """Under belt control the virtual human absorbs its landing with this descent damping ratio
 (times the belt response R): calibrated so that R = 1 lowers noise-free peak knee and ankle
 moments by about 8 % (docs/model.md §16, docs/validation.md "Landing torques")."""
