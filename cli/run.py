@@ -74,14 +74,22 @@ def run(session_dir: Path, out_dir: Path, until: str | None, only: str | None, f
     "--out", "out_dir", required=True, type=click.Path(path_type=Path), help="Output folder."
 )
 @click.option(
-    "--jobs", default=1, show_default=True, type=click.IntRange(1, 64), help="Sessions in parallel."
+    "--jobs",
+    default=1,
+    show_default=True,
+    type=click.IntRange(1, 64),
+    help="Sessions, then independent study stages, in parallel.",
 )
 @click.option("--until", default=None, help=f"Stop after this stage: {_ALL_NAMES}.")
 @click.option(
     "--only", default=None, help="Run only this stage (the earlier ones must be up to date)."
 )
 @click.option("--force", is_flag=True, help="Recompute even when the cached outputs are current.")
-@click.option("--scheduler", default=None, help="Address of a Dask scheduler to run sessions on.")
+@click.option(
+    "--scheduler",
+    default=None,
+    help="Address of a Dask scheduler to run sessions and study stages on.",
+)
 def study(study_toml: Path, out_dir: Path, jobs: int, until, only, force: bool, scheduler) -> None:
     """Run every session of STUDY_TOML, then the study-level stages; outputs under OUT/."""
     from pipeline.errors import JumplabError

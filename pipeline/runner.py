@@ -4,8 +4,9 @@ Keys chain through the stages: the first session stage is keyed by the SHA-256 o
 manifest, subject file and recordings; every later stage by the keys of the stages it needs
 (:func:`pipeline.engine.chain.run_stage`). ``until`` stops after a stage; ``only`` runs one
 stage and requires the stages before it to be up to date in the output folder already.
-Sessions run in parallel processes with ``jobs > 1``, or on a Dask cluster with ``scheduler``;
-the outputs are identical either way.
+Sessions, and then the study stages that do not need each other's results, run in parallel
+processes with ``jobs > 1``, or on a Dask cluster with ``scheduler``; the outputs are identical
+either way.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from pipeline.engine.backends import run_units
+from pipeline.engine.backends import run_units, workers
 from pipeline.engine.cache import file_sha256
 from pipeline.engine.chain import StageOutcome, UnitResult, run_chain
 from pipeline.engine.declare import resolve_params, select_stages
@@ -185,7 +186,7 @@ def run_study(
     progress: Callable[[UnitResult, int, int], None] | None = None,
     stage_progress: Callable[[StageOutcome, int, int], None] | None = None,
 ) -> list[UnitResult]:
-    """Every session of the study (in parallel with ``jobs``), then the study stages.
+    """Every session of the study, then the study stages (both in parallel with ``jobs``).
 
     ``progress(result, done, total)`` is called as each session finishes (and once with the
     study's result); ``stage_progress(outcome, done, total)`` as each study stage does.
@@ -217,14 +218,14 @@ def run_study(
     folders = [d for dirs in study.session_dirs.values() for d in dirs]
     check_out_dir(out_dir, [Path(study_path).parent, *input_folders(folders, sources)])
     t0 = time.perf_counter()
-    with output_lock(out_dir), run_log(out_dir):
+    with output_lock(out_dir), run_log(out_dir), workers(jobs, scheduler) as executor:
         write_resolved_config(
             out_dir / "resolved_config.json",
             params,
             {"study": str(study_path), "stages": [s.name for s in STAGES]},
         )
         results = []
-        for result in run_units(_session_job, jobs_args, jobs=jobs, scheduler=scheduler):
+        for result in run_units(_session_job, jobs_args, executor):
             results.append(result)
             log_unit(result)
             if progress:
@@ -253,6 +254,7 @@ def run_study(
                 only=study_only,
                 force=force,
                 progress=stage_done,
+                executor=executor,
             )
             log_unit(study_result)
             if progress:

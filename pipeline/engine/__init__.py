@@ -9,7 +9,7 @@ It knows nothing of any particular stage. By job:
 - :mod:`~pipeline.engine.store` — building a stage folder under a temporary name and swapping it
   in whole, and recovering from a swap that a kill interrupted;
 - :mod:`~pipeline.engine.chain` — running one stage, and the chain of stages of one unit;
-- :mod:`~pipeline.engine.backends` — running many units: in this process, in local processes
+- :mod:`~pipeline.engine.backends` — where units and stages run: in this process, in local processes
   or on a Dask cluster;
 - :mod:`~pipeline.engine.lock` — the output folder's lock and the run's log file.
 

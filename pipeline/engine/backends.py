@@ -1,54 +1,85 @@
-"""Running many units: in this process, in local worker processes, or on a Dask cluster.
+"""Where units and stages run: in this process, in local worker processes, or on a Dask cluster.
 
-The outputs are identical whichever is used; only the order in which units complete differs.
+:func:`workers` opens one executor for a whole run: the sessions (:func:`run_units`) and then
+the study stages (:func:`pipeline.engine.chain.run_chain`) are submitted to it, so the worker
+processes that ran the sessions, their imports done, run the study stages too. The outputs are
+identical whichever is used; only the order in which units and stages complete differs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from typing import Any
 
 WATCHDOG_S = 0.5
 """How often a worker checks that the process that started it is still alive (s)."""
 
 
-def run_units(
-    job: Callable[[Any], Any], args: Sequence[Any], *, jobs: int = 1, scheduler: str | None = None
-) -> Iterator[Any]:
-    """Yield ``job(a)`` for every ``a`` of ``args`` as each completes.
+class InProcess(Executor):
+    """Runs each call in this process when it is submitted (``--jobs 1``): a caller that
+    collects what finished after each submission runs everything one after the other."""
 
-    ``scheduler`` (a Dask scheduler address) wins over ``jobs``; ``jobs > 1`` runs that many
-    local processes; else the units run one after the other in this process. ``job`` and its
-    arguments must be picklable for the first two.
-    """
+    def submit(self, fn: Callable, /, *args: Any, **kwargs: Any) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except Exception as err:  # re-raised by result(); Ctrl-C and exits propagate here
+            future.set_exception(err)
+        return future
+
+
+@contextlib.contextmanager
+def workers(jobs: int = 1, scheduler: str | None = None) -> Iterator[Executor]:
+    """The executor of a run: a Dask cluster's at ``scheduler`` (which wins over ``jobs``),
+    ``jobs > 1`` local worker processes, else :class:`InProcess`. What is submitted to the
+    first two must be picklable. An exception (Ctrl-C, SIGTERM, a broken worker) stops the
+    local workers at once."""
     if scheduler:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import Client
 
         with Client(scheduler) as client:
-            for future in as_completed(client.map(job, args, pure=False)):
-                yield future.result()
+            yield client.get_executor(pure=False)
     elif jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import ProcessPoolExecutor
 
         pool = ProcessPoolExecutor(
             max_workers=jobs, initializer=_worker_start, initargs=(os.getpid(),)
         )
         try:
-            for future in as_completed([pool.submit(job, a) for a in args]):
-                yield future.result()
-        except BaseException:  # Ctrl-C, SIGTERM, a failed unit: stop the workers now
+            yield pool
+        except BaseException:
             for process in list(getattr(pool, "_processes", {}).values()):
                 process.terminate()
             pool.shutdown(wait=False, cancel_futures=True)
             raise
         pool.shutdown()
     else:
-        for a in args:
-            yield job(a)
+        yield InProcess()
+
+
+def run_units(job: Callable[[Any], Any], args: Sequence[Any], executor: Executor) -> Iterator[Any]:
+    """Yield ``job(a)`` for every ``a`` of ``args`` as each completes (in order in process)."""
+    running: list[Future] = []
+    for a in args:
+        running.append(executor.submit(job, a))
+        yield from (f.result() for f in finished(running, block=False))
+    while running:
+        yield from (f.result() for f in finished(running, block=True))
+
+
+def finished(running: list[Future], *, block: bool) -> list[Future]:
+    """The futures of ``running`` that are done, taken out of it in its order; with ``block``
+    at least one (waiting for it) unless ``running`` is empty."""
+    done, _ = wait(running, timeout=None if block else 0, return_when=FIRST_COMPLETED)
+    out = [f for f in running if f in done]
+    running[:] = [f for f in running if f not in done]
+    return out
 
 
 def _worker_start(parent_pid: int) -> None:

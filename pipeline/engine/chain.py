@@ -1,7 +1,8 @@
 """Running one stage for one unit, and the chain of stages of one unit.
 
 A unit is a session (``<subject>/<session>``) or the study. :func:`run_chain` runs the unit's
-stages in order; a stage whose needs were skipped or failed is skipped too, with the reason.
+stages, each after those it needs and wants (in order, or at the same time in worker processes);
+a stage whose needs were skipped or failed is skipped too, with the reason.
 A :class:`~pipeline.errors.JumplabError` fails the stage (the reason is the error's sentence);
 any other exception is an internal error whose traceback goes to the run's log, and the other
 units go on.
@@ -12,11 +13,13 @@ from __future__ import annotations
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field, is_dataclass
 from pathlib import Path
 from typing import Any
 
 from pipeline.engine import cache, store
+from pipeline.engine.backends import InProcess, finished
 from pipeline.engine.declare import Stage, StageSkipped
 from pipeline.errors import JumplabError
 
@@ -94,6 +97,24 @@ def run_stage(
     With ``cached_only`` the stage is never run: a missing or stale result is a
     :class:`JumplabError` (``--only`` of a later stage needs this one up to date).
     """
+    found = look_up(
+        stage, unit_dir, unit, params, upstream_keys, force=force, cached_only=cached_only
+    )
+    return found or _execute(stage, unit_dir, unit, inputs, params, upstream_keys)
+
+
+def look_up(
+    stage: Stage,
+    unit_dir: Path,
+    unit: str,
+    params: Mapping[str, Any],
+    upstream_keys: Mapping[str, str],
+    *,
+    force: bool = False,
+    cached_only: bool = False,
+) -> StageOutcome | None:
+    """The stage's cached outcome when its folder holds a result of its key (and not
+    ``force``), else None (it must run); see :func:`run_stage` for ``cached_only``."""
     folder = unit_dir / stage.folder
     try:
         unit_dir.mkdir(parents=True, exist_ok=True)
@@ -114,6 +135,20 @@ def run_stage(
             "--only first",
             path=folder,
         )
+    return None
+
+
+def _execute(
+    stage: Stage,
+    unit_dir: Path,
+    unit: str,
+    inputs: Mapping[str, Any],
+    params: Mapping[str, Any],
+    upstream_keys: Mapping[str, str],
+) -> StageOutcome:
+    """Run the stage into a temporary folder and swap it in (after :func:`look_up`)."""
+    folder = unit_dir / stage.folder
+    key = cache.stage_key(stage.name, params, upstream_keys)
     try:
         tmp = store.new_temporary(folder)
     except OSError as err:
@@ -197,60 +232,104 @@ def run_chain(
     only: str | None = None,
     force: bool = False,
     progress: Callable[[StageOutcome], None] | None = None,
+    executor: Executor | None = None,
 ) -> UnitResult:
-    """Run ``stages`` in order for one unit; a stage whose needs were skipped is skipped too.
+    """Run ``stages`` for one unit, each once the stages it needs and wants have finished; a
+    stage whose needs were skipped or failed is skipped too.
 
     ``base_keys`` key the unit's first stage (input file hashes) and every study stage (the
     keys of the session results it reads); with ``only`` every other stage must be cached.
+    Cached stages are looked up here; the others are submitted to ``executor``
+    (:func:`pipeline.engine.backends.workers`), the lowest-numbered ready one first, so with
+    worker processes the stages that do not need each other run at the same time, and in this
+    process (the default) they run one after the other in order. ``progress(outcome)`` is
+    called as each stage finishes; the outcomes are returned in stage order.
     """
-    done = UnitResult(unit, unit_dir=unit_dir)
-    outcomes: dict[str, StageOutcome] = {}
+    executor = executor or InProcess()
+    names = [s.name for s in stages]
+    done: dict[str, StageOutcome] = {}  # every finished stage
+    outcomes: dict[str, StageOutcome] = {}  # those that ran or were cached
     skipped: dict[str, str] = {}
-    for stage in stages:
+    pending = list(stages)
+    running: list[Future] = []
+
+    def start(stage: Stage) -> StageOutcome | Future:
+        wanted = [n for n in names if n in (*stage.needs, *stage.wants)]
         missing = [n for n in stage.needs if n in skipped]
-        upstream = [n for n in (*stage.needs, *stage.wants) if n in outcomes]
+        upstream = [n for n in wanted if n in outcomes]
         up_keys = {n: outcomes[n].key for n in upstream}
         if stage.level == "study" or not upstream:  # study stages read every session's results
             up_keys.update(base_keys)
         if missing:
-            outcome = StageOutcome(
-                stage.name, unit, "skipped", reason=f"needs {missing[0]}: {skipped[missing[0]]}"
-            )
-        elif only is not None and stage.name != only:
-            outcome = run_stage(
+            reason = f"needs {missing[0]}: {skipped[missing[0]]}"
+            return StageOutcome(stage.name, unit, "skipped", reason=reason)
+        if only is not None and stage.name != only:
+            return run_stage(
                 stage, unit_dir, unit, {}, params[stage.name], up_keys, cached_only=True
             )
-        else:
-            inputs = _Inputs(
-                {
-                    **base_inputs,
-                    "folders": {n: outcomes[n].folder for n in upstream},
-                    "skipped": dict(skipped),
-                },
-                {n: outcomes[n] for n in upstream},
-            )
-            try:
-                outcome = run_stage(
-                    stage, unit_dir, unit, inputs, params[stage.name], up_keys, force=force
-                )
-            except JumplabError as err:
-                outcome = StageOutcome(stage.name, unit, "failed", reason=str(err))
-            except Exception as err:  # a bug: keep the other units going, log the traceback
-                reason = f"internal error ({type(err).__name__}: {err}); see the log file"
-                outcome = StageOutcome(
-                    stage.name, unit, "failed", reason=reason, detail=traceback.format_exc()
-                )
-        done.outcomes.append(outcome)
+        found = _guarded(look_up, stage, unit_dir, unit, params[stage.name], up_keys, force=force)
+        if found is not None:
+            return found
+        inputs = _Inputs(
+            {
+                **base_inputs,
+                "folders": {n: outcomes[n].folder for n in upstream},
+                "skipped": {n: skipped[n] for n in wanted if n in skipped},
+            },
+            {n: outcomes[n] for n in upstream},
+        )
+        return executor.submit(
+            _guarded, _execute, stage, unit_dir, unit, inputs, params[stage.name], up_keys
+        )
+
+    def finish(outcome: StageOutcome) -> None:
+        done[outcome.stage] = outcome
         if progress:
             progress(outcome)
         if outcome.status == "failed":
-            done.error = done.error or f"stage {stage.name}: {outcome.reason}"
-            skipped[stage.name] = "it failed"
+            skipped[outcome.stage] = "it failed"
         elif outcome.status == "skipped":
-            skipped[stage.name] = outcome.reason
+            skipped[outcome.stage] = outcome.reason
         else:
-            outcomes[stage.name] = outcome
-    return done
+            outcomes[outcome.stage] = outcome
+
+    while pending or running:
+        ready = next((s for s in pending if _resolved(s, names, done)), None)
+        if ready is not None:
+            pending.remove(ready)
+            started = start(ready)
+            if isinstance(started, StageOutcome):
+                finish(started)
+            else:
+                running.append(started)
+        for future in finished(running, block=ready is None):
+            finish(future.result())
+    result = UnitResult(unit, [done[n] for n in names], unit_dir=unit_dir)
+    result.error = next(
+        (f"stage {o.stage}: {o.reason}" for o in result.outcomes if o.status == "failed"), ""
+    )
+    return result
+
+
+def _resolved(stage: Stage, names: Sequence[str], done: Mapping[str, StageOutcome]) -> bool:
+    """Whether every stage of ``names`` that ``stage`` needs or wants has finished."""
+    return all(n in done for n in (*stage.needs, *stage.wants) if n in names)
+
+
+def _guarded(call: Callable, stage: Stage, unit_dir: Path, unit: str, *args, **kwargs) -> Any:
+    """``call(stage, unit_dir, unit, *args, **kwargs)`` (:func:`look_up` or :func:`_execute`),
+    with an error as the stage's failed outcome: a
+    :class:`JumplabError` by its sentence, anything else (a bug) as an internal error whose
+    traceback goes to the run's log, so that the other stages and units go on."""
+    try:
+        return call(stage, unit_dir, unit, *args, **kwargs)
+    except JumplabError as err:
+        return StageOutcome(stage.name, unit, "failed", reason=str(err))
+    except Exception as err:
+        reason = f"internal error ({type(err).__name__}: {err}); see the log file"
+        return StageOutcome(
+            stage.name, unit, "failed", reason=reason, detail=traceback.format_exc()
+        )
 
 
 class _Inputs(Mapping):

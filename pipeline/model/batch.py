@@ -20,6 +20,11 @@ All trajectories are integrated in parallel (``prange``); fastmath is off so res
 depend on the thread count. Compilation is cached on disk (``cache=True``) in
 :func:`kernel_cache_dir`, a folder of the installation (the virtual environment), not of the
 source tree: ``make install`` fills it (:func:`warm_cache`), so no run pays for compiling.
+The threads come from a fork-safe threading layer (numba's ``"forksafe"``: TBB when installed,
+else numba's workqueue; not GNU OpenMP, whose pool breaks in a process forked after it started):
+the study stages run in worker processes forked from one that may have integrated already (a
+test session, a notebook running two studies). The workqueue runs one kernel at a time per
+process, so calls take :data:`_KERNEL_LOCK` (Dask workers run stages in threads).
 This module is the only one that imports numba and is itself imported lazily by
 :mod:`pipeline.model.domain`.
 """
@@ -31,6 +36,7 @@ import inspect
 import math
 import os
 import sys
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -358,6 +364,8 @@ def kernel_cache_dir() -> Path:
 
 # numba reads its cache folder when a cache=True function is decorated, not only at import
 numba.config.CACHE_DIR = str(kernel_cache_dir())
+numba.config.THREADING_LAYER = "forksafe"  # chosen when the first kernel runs
+_KERNEL_LOCK = threading.Lock()
 _integrate = _make_kernel(_laws_fingerprint())
 
 
@@ -450,21 +458,22 @@ def simulate_batch(
     t_low = np.empty(n)
     t_end = np.empty(n)
     get_controller(controller)  # JumplabError for unknown names
-    _integrate(
-        _LAW_NAMES.index(controller),
-        gains_of(params),
-        _constants(params),
-        x0,
-        y0a,
-        vx0,
-        vy0a,
-        n_steps,
-        dt,
-        final,
-        code,
-        t_low,
-        t_end,
-    )
+    with _KERNEL_LOCK:
+        _integrate(
+            _LAW_NAMES.index(controller),
+            gains_of(params),
+            _constants(params),
+            x0,
+            y0a,
+            vx0,
+            vy0a,
+            n_steps,
+            dt,
+            final,
+            code,
+            t_low,
+            t_end,
+        )
     return BatchResult(
         final_state=final.reshape(*shape, 5),
         outcome_code=code.reshape(shape),

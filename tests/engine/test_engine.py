@@ -129,3 +129,79 @@ def test_code_version_covers_the_schemas(tmp_path, monkeypatch):
         assert cache.code_version() != before
     finally:
         cache.code_version.cache_clear()
+
+
+# -- a chain of stages that do not all need each other -----------------------------------------
+MEET_S = 120.0  # how long a stage of a pair waits for the other to start (only without workers)
+
+
+def _root(inputs, params, out):
+    return 1
+
+
+def _meet(inputs, params, out, me, other):
+    """Start, then wait until ``other`` has started too: only concurrent stages both finish."""
+    import time
+
+    folder = Path(params["meet"])
+    (folder / me).touch()
+    deadline = time.monotonic() + MEET_S
+    while not (folder / other).exists():
+        if time.monotonic() > deadline:
+            raise JumplabError(f"{other} never started while {me} ran")
+        time.sleep(0.01)
+    return f"{me} {inputs['root']}"
+
+
+def _left(inputs, params, out):
+    return _meet(inputs, params, out, "left", "right")
+
+
+def _right(inputs, params, out):
+    return _meet(inputs, params, out, "right", "left")
+
+
+def _broken(inputs, params, out):
+    raise JumplabError("bad input")
+
+
+def _sink(inputs, params, out):
+    return (sorted(k for k in inputs if k in ("left", "right", "broken")), inputs["skipped"])
+
+
+MEET = {"meet": Param("", "folder where the pair meets")}
+DAG = [
+    Stage(1, "root", "study", _root),
+    Stage(2, "left", "study", _left, needs=("root",), params=MEET),
+    Stage(3, "right", "study", _right, needs=("root",), params=MEET),
+    Stage(4, "broken", "study", _broken, needs=("root",)),
+    Stage(5, "orphan", "study", _root, needs=("broken",)),
+    Stage(6, "sink", "study", _sink, wants=("left", "right", "broken", "orphan")),
+]
+
+
+def test_stages_that_do_not_need_each_other_run_at_once_in_workers(tmp_path):
+    from pipeline.engine.backends import workers
+    from pipeline.engine.chain import run_chain
+
+    params = {s.name: {"meet": str(tmp_path)} if s.params else {} for s in DAG}
+    seen = []
+    with workers(jobs=2) as executor:
+        done = run_chain(
+            DAG, tmp_path / "out", "study", {}, {}, params, progress=seen.append, executor=executor
+        )
+    by_name = {o.stage: o for o in done.outcomes}
+    assert [o.stage for o in done.outcomes] == [s.name for s in DAG]  # in stage order
+    assert [o.status for o in done.outcomes] == ["ran", "ran", "ran", "failed", "skipped", "ran"]
+    assert (by_name["left"].result, by_name["right"].result) == ("left 1", "right 1")  # they met
+    assert by_name["orphan"].reason == "needs broken: it failed"
+    skipped = {"broken": "it failed", "orphan": "needs broken: it failed"}
+    assert by_name["sink"].result == (["left", "right"], skipped)
+    assert done.error == "stage broken: bad input."
+    assert sorted(o.stage for o in seen) == sorted(by_name) and seen[-1].stage == "sink"
+    assert seen[0].stage == "root"
+    # run again in this process: everything that ran is cached, the failed stage fails again
+    again = run_chain(DAG, tmp_path / "out", "study", {}, {}, params)
+    assert [o.status for o in again.outcomes] == [
+        "cached", "cached", "cached", "failed", "skipped", "cached",
+    ]  # fmt: skip

@@ -1,7 +1,8 @@
 """Data safety and reproducibility: inputs are never written, a run killed mid-stage
 leaves the previous complete outputs readable and the next run recovers, concurrent runs on one
 output folder are refused, outputs never go into an input folder, and the same inputs give
-byte-identical CSVs across runs and across ``--jobs``.
+byte-identical CSVs, figures and reports across runs and across ``--jobs`` (with ``--jobs 2``
+the study stages that do not need each other run at the same time).
 
 One tiny study (1 subject, 2 vertical + 2 forward jumps) is generated and run once per module.
 """
@@ -22,8 +23,54 @@ from tests.common import ROOT, invoke, stage_dir, tree_hashes
 LOCKED = "another jumplab run is writing to this output folder; wait for it to finish"
 
 
-def csv_bytes(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*.csv"))}
+def csv_bytes(folder: Path, suffixes: tuple[str, ...] = (".csv",)) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.suffix in suffixes
+    }
+
+
+MEET_S = 300.0
+"""How long the first two study stages wait for each other (only when they do not run at once)."""
+
+
+def _meet(me: str, other: str) -> None:
+    """Mark stage ``me`` as started in ``$JUMPLAB_TEST_MEET``, then wait for ``other``."""
+    import os
+    import time
+
+    folder = Path(os.environ["JUMPLAB_TEST_MEET"])
+    (folder / me).touch()
+    deadline = time.monotonic() + MEET_S
+    while not (folder / other).exists():
+        assert time.monotonic() < deadline, f"{other} never started while {me} ran"
+        time.sleep(0.01)
+
+
+def _stiffness_meeting_torques(inputs, params, out):
+    from pipeline.stages import s10_stiffness
+
+    _meet("stiffness", "torques")
+    return s10_stiffness.run(inputs, params, out)
+
+
+def _torques_meeting_stiffness(inputs, params, out):
+    from pipeline.stages import s15_torques
+
+    _meet("torques", "stiffness")
+    return s15_torques.run(inputs, params, out)
+
+
+def _meeting_stages():
+    """The study stages, with stiffness and torques (which need no other study stage) each
+    waiting at its start until the other has started: they finish only when run at once."""
+    from dataclasses import replace
+
+    from pipeline.stages import STUDY_STAGES
+
+    runs = {"stiffness": _stiffness_meeting_torques, "torques": _torques_meeting_stiffness}
+    return tuple(replace(s, run=runs[s.name]) if s.name in runs else s for s in STUDY_STAGES)
 
 
 @pytest.fixture(scope="module")
@@ -32,20 +79,32 @@ def study(tmp_path_factory) -> Path:
     return write_study(root, subjects=[1], vertical=2, forward=2, conditions=["none"], mcap=False)
 
 
-def test_inputs_unchanged_and_csv_outputs_byte_identical(study, tmp_path):
+def test_inputs_unchanged_and_csv_outputs_byte_identical(study, tmp_path, monkeypatch):
     """One test (not three on a shared fixture): xdist would run the study on every worker."""
+    import pipeline.stages
+
     before = tree_hashes(study.parent)
-    outs = {}
+    outs, lines = {}, {}
     for jobs in (1, 2):
         outs[jobs] = tmp_path / f"jobs{jobs}"
+        if jobs == 2:  # the workers are forked from this process: they run the patched stages
+            monkeypatch.setenv("JUMPLAB_TEST_MEET", str(tmp_path))
+            monkeypatch.setattr(pipeline.stages, "STUDY_STAGES", _meeting_stages())
         res = invoke("study", study, "--out", outs[jobs], "--jobs", jobs)
         assert res.exit_code == 0, res.output
+        lines[jobs] = [ln for ln in res.stderr.splitlines() if ln.startswith("study: ")]
+    monkeypatch.undo()
     assert tree_hashes(study.parent) == before  # same files, same bytes: nothing added or changed
+    assert (tmp_path / "stiffness").exists() and (tmp_path / "torques").exists()  # they met
+    assert len(lines[2]) == 8 and lines[2][-1] == lines[1][-1]  # 7 stages, the same outcomes
+    assert lines[2][-1].startswith("study: stiffness ran, ") and "torques ran" in lines[2][-1]
 
     one, two = (csv_bytes(outs[j]) for j in (1, 2))
     assert len(one) >= 8 and f"study/{stage_dir('', 'stiffness').name}/stiffness.csv" in one
     assert one.keys() == two.keys()
     assert [k for k in one if one[k] != two[k]] == []  # --jobs 1 and --jobs 2 agree
+    figures = [csv_bytes(outs[j], (".png", ".pdf")) for j in (1, 2)]
+    assert len(figures[0]) >= 10 and figures[0] == figures[1]
 
     res = invoke("study", study, "--out", outs[1], "--force")  # everything recomputed
     assert res.exit_code == 0, res.output
