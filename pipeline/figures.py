@@ -16,7 +16,7 @@ import numpy as np
 A4_TEXT_WIDTH_IN = 7.0
 """Usable width of an A4 page with 2.5 cm margins (inches)."""
 
-_STYLE = {
+STYLE = {
     "font.size": 9,
     "axes.titlesize": 9,
     "axes.labelsize": 9,
@@ -27,6 +27,7 @@ _STYLE = {
     "grid.alpha": 0.3,
     "lines.linewidth": 1.4,
 }
+"""matplotlib rcParams of every figure (over matplotlib's defaults)."""
 
 
 def pyplot():
@@ -57,7 +58,7 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, height_in: float | None = None
         ``axes`` is always a 2-D array of shape (nrows, ncols).
     """
     plt = pyplot()
-    plt.rcParams.update(_STYLE)
+    plt.rcParams.update(STYLE)
     height = 2.4 * nrows if height_in is None else height_in
     fig, axes = plt.subplots(
         nrows,

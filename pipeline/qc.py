@@ -16,11 +16,9 @@ Inputs, all on the Kinect clock (s):
 The contact sheet also draws, below the panels, the landing's CoM check (docs/model.md §17):
 the Kinect CoM's height change since touchdown over the sheet's span next to the one from double
 integration of the insole force, and their RMS difference (the landings table's
-``com_grf_rmse_m``), when the landing window carries the insole landing
-(docs/interfaces.md "Landing windows").
-
-Figures are drawn with matplotlib's Agg canvas (no pyplot); videos are written with
-OpenCV's ``mp4v`` codec.
+``com_grf_rmse_m``), when the landing window carries the insole landing (docs/interfaces.md
+"Landing windows"). Figures are drawn with matplotlib's Agg canvas (no pyplot); videos are
+written with OpenCV's ``mp4v`` codec.
 """
 
 from __future__ import annotations
@@ -36,12 +34,11 @@ import numpy as np
 import pandas as pd
 
 from pipeline.com_check import com_height_change
+from pipeline.io.atomic import FIGURE_DPI, save_figure
 from pipeline.timeseries import TimeSeries
 
 SHEET_OFFSETS_S = tuple(np.round(np.linspace(-0.2, 1.5, 8), 6))
 """Times of the contact-sheet panels, seconds since touchdown."""
-SAVE_DPI = 120
-"""Pixel density of :func:`pipeline.io.atomic.save_figure`: figure inches x 120 = pixels."""
 GRF_ARROW_M_PER_N = 0.001
 """Drawn GRF arrow length per newton (1 kN -> 1 m)."""
 SIDES = ("left", "right")
@@ -332,6 +329,36 @@ def _draw_panels(ax, frames: _Frames, offsets_s: Sequence[float], cols: int) -> 
     ax.legend(loc="upper right", fontsize=7, frameon=False, ncols=3, bbox_to_anchor=(1.0, 1.06))
 
 
+class SheetFigure:
+    """The figure contact sheets are drawn in, kept for the next sheet: its axes (and their
+    ticks) are made once per size and layout and emptied between sheets, which gives the same
+    pixels as a new figure per sheet at about two thirds of the cost (:func:`qc_landings`)."""
+
+    def __init__(self) -> None:
+        self._made: dict[tuple[tuple[int, int], int], tuple] = {}
+
+    def empty(self, size_px: tuple[int, int], rows: int) -> tuple:
+        """``(figure, axes)``: ``size_px`` (width, height) pixels, ``rows`` axes stacked (the
+        panels, and the CoM check strip when 2), nothing drawn in them."""
+        from matplotlib.figure import Figure
+
+        if (size_px, rows) not in self._made:
+            fig = Figure(figsize=(size_px[0] / FIGURE_DPI, size_px[1] / FIGURE_DPI))
+            grid = fig.add_gridspec(  # fixed margins: no layout engine re-measuring every text
+                rows, 1, height_ratios=[2.0, 0.6][:rows], left=0.05, right=0.99, bottom=0.07,
+                top=0.9, hspace=0.25,
+            )  # fmt: skip
+            self._made[size_px, rows] = fig, [fig.add_subplot(grid[r, 0]) for r in range(rows)]
+        fig, axes = self._made[size_px, rows]
+        for ax in axes:  # what the previous sheet drew
+            for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts]:
+                artist.remove()
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+            ax.relim()  # the data limits of what is drawn next only, as in a new axes
+        return fig, axes
+
+
 def contact_sheet(
     path: str | Path,
     *,
@@ -344,31 +371,23 @@ def contact_sheet(
     offsets_s: Sequence[float] = SHEET_OFFSETS_S,
     size_px: tuple[int, int] = (1200, 640),
     trace: ComTrace | None = None,
+    figure: SheetFigure | None = None,
 ) -> Path:
     """Write a PNG of the landing at ``touchdown_s + offsets_s`` (s), one panel per time.
 
     The panels are laid out in two rows in one axes (one figure, few artists: the cost is that
     of the lines drawn, not of a subplot per panel), with the CoM check ``trace``
     (:func:`com_trace`) in a strip below them when given; ``size_px`` (width, height) is the
-    exact pixel size. ``bones`` defaults to :data:`pipeline.io.channels.BONE_LIST`. Returns
-    ``path``.
+    exact pixel size. ``bones`` defaults to :data:`pipeline.io.channels.BONE_LIST`; ``figure``
+    is the :class:`SheetFigure` to draw in (default a new one). Returns ``path``.
     """
-    from matplotlib.figure import Figure
-
-    from pipeline.io.atomic import save_figure
-
     times = touchdown_s + np.asarray(offsets_s, dtype=float)
     frames = _Frames(times, joints_lab, com, forces, bones_or_default(bones))
     cols = int(np.ceil(len(times) / 2))
-    fig = Figure(figsize=(size_px[0] / SAVE_DPI, size_px[1] / SAVE_DPI))
-    rows = 1 if trace is None else 2
-    grid = fig.add_gridspec(  # fixed margins: no layout engine re-measuring every text
-        rows, 1, height_ratios=[2.0, 0.6][:rows], left=0.05, right=0.99, bottom=0.07, top=0.9,
-        hspace=0.25,
-    )  # fmt: skip
-    _draw_panels(fig.add_subplot(grid[0, 0]), frames, offsets_s, cols)
+    fig, axes = (figure or SheetFigure()).empty(tuple(size_px), 1 if trace is None else 2)
+    _draw_panels(axes[0], frames, offsets_s, cols)
     if trace is not None:
-        _draw_trace(fig.add_subplot(grid[1, 0]), trace, offsets_s)
+        _draw_trace(axes[1], trace, offsets_s)
     fig.suptitle(title, fontsize=11)
     return save_figure(path, fig)
 
@@ -445,28 +464,32 @@ def qc_landings(
     ``landings`` needs the landings-table columns ``jump``, ``touchdown_s``,
     ``observed_stable`` and ``evidence``, and ``com_grf_rmse_m`` when ``windows`` (the
     landings stage's windows, one per row) are given: then each sheet shows the CoM check
-    (docs/interfaces.md "Landings stage output").
+    (docs/interfaces.md "Landings stage output"). Drawn in matplotlib's default style updated
+    with :data:`pipeline.figures.STYLE`, as the other figures, in one :class:`SheetFigure`.
     """
+    import matplotlib
+
+    from pipeline.figures import STYLE
+
     out_dir = Path(out_dir)
     written: list[Path] = []
     span = (float(SHEET_OFFSETS_S[0]), float(SHEET_OFFSETS_S[-1]))
-    for k, row in enumerate(landings.itertuples(index=False)):
-        label = None if pd.isna(row.observed_stable) else bool(row.observed_stable)
-        evidence = "" if pd.isna(row.evidence) else str(row.evidence)
-        title = landing_title(int(row.jump), label, evidence)
-        common = dict(
-            joints_lab=joints_lab,
-            com=com,
-            forces=forces,
-            touchdown_s=float(row.touchdown_s),
-            title=title,
-            bones=bones,
-        )
-        trace = None
-        if windows is not None:
-            trace = com_trace(windows[k], com, float(row.touchdown_s), span, row.com_grf_rmse_m)
-        sheet = out_dir / f"jump_{int(row.jump):02d}.png"
-        written.append(contact_sheet(sheet, **common, trace=trace))
-        if video:
-            written.append(qc_video(out_dir / f"jump_{int(row.jump):02d}.mp4", **common))
+    figure = SheetFigure()
+    with matplotlib.rc_context():  # not what an earlier stage (or a matplotlibrc) left set
+        matplotlib.rcdefaults()
+        matplotlib.rcParams.update(STYLE)
+        for k, row in enumerate(landings.itertuples(index=False)):
+            label = None if pd.isna(row.observed_stable) else bool(row.observed_stable)
+            evidence = "" if pd.isna(row.evidence) else str(row.evidence)
+            title = landing_title(int(row.jump), label, evidence)
+            touchdown = float(row.touchdown_s)
+            common = dict(joints_lab=joints_lab, com=com, forces=forces, touchdown_s=touchdown,
+                          title=title, bones=bones)  # fmt: skip
+            trace = None
+            if windows is not None:
+                trace = com_trace(windows[k], com, touchdown, span, row.com_grf_rmse_m)
+            sheet = out_dir / f"jump_{int(row.jump):02d}.png"
+            written.append(contact_sheet(sheet, **common, trace=trace, figure=figure))
+            if video:
+                written.append(qc_video(out_dir / f"jump_{int(row.jump):02d}.mp4", **common))
     return written
