@@ -184,6 +184,27 @@ def test_qc_landings_writes_one_sheet_per_jump(tmp_path):
     assert all(p.stat().st_size > 1000 for p in written)
 
 
+def test_a_sheet_does_not_depend_on_the_sheets_before_or_on_the_process_style(tmp_path):
+    """The sheets share one figure, emptied between them, and their own style: a sheet drawn
+    after another is the sheet drawn alone, under whatever rcParams the process has."""
+    import matplotlib
+
+    joints_lab, com, forces = _session()
+    landings = pd.DataFrame(
+        {
+            "jump": [1, 2],
+            "touchdown_s": [101.0, 100.0 + TOUCHDOWN_S],
+            "observed_stable": [1, 0],
+            "evidence": ["no step", "step"],
+        }
+    )
+    common = dict(joints_lab=joints_lab, com=com, forces=forces, bones=BONES, video=False)
+    both = qc_landings(tmp_path / "both", landings=landings, **common)
+    with matplotlib.rc_context({"axes.grid": False, "font.size": 14, "lines.linewidth": 3.0}):
+        (alone,) = qc_landings(tmp_path / "alone", landings=landings.iloc[1:], **common)
+    assert alone.read_bytes() == both[1].read_bytes() != both[0].read_bytes()
+
+
 def test_bones_with_missing_joints_are_skipped(tmp_path):
     joints_lab, com, forces = _session()
     reduced = joints_lab.select([c for c in joints_lab.channels if c != "KNEE_LEFT"])
