@@ -102,7 +102,7 @@ def save_figure(path: str | Path, fig) -> Path:
     fig.set_dpi(FIGURE_DPI)
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()
-    rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3])
+    rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())).convert("RGB")  # alpha dropped
     with atomic_open(path, "wb") as fh:
         rgb.save(fh, format="png", compress_level=1, dpi=(FIGURE_DPI, FIGURE_DPI))
     return path
