@@ -170,6 +170,7 @@ def cluster_landings(
     """
     from sklearn.cluster import KMeans
     from sklearn.metrics import silhouette_score
+    from threadpoolctl import threadpool_limits
 
     required = {"type", "x0_m", "vx0_mps", "vy0_mps", "y0_m", "observed_stable"}
     missing = required - set(table.columns)
@@ -188,7 +189,10 @@ def cluster_landings(
     z_fit = (fit_points - mean) / scale
 
     def fit(k: int):
-        return KMeans(n_clusters=k, n_init=10, random_state=seed).fit(z_fit)
+        # one thread: for a few dozen points OpenMP threads cost ten times what they save (the
+        # result does not depend on them), and none is started in a process that may fork
+        with threadpool_limits(1):
+            return KMeans(n_clusters=k, n_init=10, random_state=seed).fit(z_fit)
 
     if n_clusters is not None:
         if not 1 <= n_clusters <= n:
