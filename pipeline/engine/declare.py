@@ -2,9 +2,9 @@
 
 A stage's ``run(inputs, params, out_dir)`` receives a dict with the upstream results by stage
 name (plus ``"session_dir"``/``"subject"`` for the first session stage, ``"study"`` and
-``"sessions"`` for study stages, ``"skipped"`` with the reasons of stages that did not run and
-``"folders"`` with the output folder of every upstream result), a dict holding only this
-stage's parameters, and a fresh folder for its files. It returns an instance of its declared
+``"sessions"`` for study stages, ``"skipped"`` with the reasons of the stages it needs or wants
+that did not run, and ``"folders"`` with the output folder of every upstream result), a dict
+holding only this stage's parameters, and a fresh folder for its files. It returns an instance of its declared
 result type (a picklable dataclass), handed to the stages downstream, or raises
 :class:`StageSkipped` when it cannot run on this input.
 """
