@@ -1,8 +1,10 @@
-"""Issue-16 acceptance of the landing clusters on a generated study (several minutes).
+"""Issue-16 acceptance on a generated study (several minutes).
 
 ``jumplab simulate --subjects 1,2 --forward 60 --seed 31`` then ``jumplab study``: three clusters
 per subject, and at least 90 % of each subject's stable uncontrolled forward jumps in the
-cluster of their target (truth/jumps.csv ``target_m``). Skipped unless JUMPLAB_ACCEPTANCE=1
+cluster of their target (truth/jumps.csv ``target_m``); the touchdown vy0 unbiased within
+0.01 m/s over the forward and over the vertical landings (unit: the landing; measured +0.003
+and -0.009 m/s, docs/validation.md "CoM check"). Skipped unless JUMPLAB_ACCEPTANCE=1
 (it costs minutes on two cores): ``JUMPLAB_ACCEPTANCE=1 python -m pytest -n 0
 tests/system/test_clusters_acceptance.py``.
 """
@@ -44,3 +46,17 @@ def test_clusters_recover_the_targets(tmp_path):
         assert home.nunique() == 3, (subject, home.to_dict())
         share = (stable["cluster"].to_numpy() == home.loc[stable["target_m"]].to_numpy()).mean()
         assert share >= 0.9, (subject, share)
+    # touchdown vy0 against the truth, each detected landing matched to its true touchdown
+    errors = {"forward": [], "vertical": []}
+    for session in sorted(data.glob("S*/*/truth/jumps.csv")):
+        folder = session.parent.parent
+        truth = pd.read_csv(session)
+        unit = out / folder.parent.name / folder.name
+        found = pd.read_csv(stage_dir(unit, "landings") / "landings.csv")
+        for _, true in truth.iterrows():
+            gap = (found["touchdown_s"] - true["touchdown_kinect_s"]).abs()
+            if gap.min() <= 0.1:
+                errors[true["type"]].append(found.loc[gap.idxmin(), "vy0_mps"] - true["vy0_mps"])
+    for kind, e in errors.items():
+        assert len(e) >= (110 if kind == "forward" else 38), (kind, len(e))
+        assert abs(sum(e) / len(e)) <= 0.01, (kind, sum(e) / len(e))
