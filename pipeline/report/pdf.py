@@ -44,25 +44,27 @@ TEXT_CELL_CHARS = 44
 THUMBNAIL_STEP = 2
 """QC thumbnails keep every 2nd pixel of the sheet in each direction (1200 x 640 -> 600 x 320)."""
 
-# decimals by unit suffix of a column name (the longest matching suffix wins)
-DECIMALS_BY_SUFFIX = {
-    "_N_per_m": 0,
-    "_Nm_per_rad": 0,
-    "_Ns_per_m": 0,
-    "_Nms": 2,
-    "_Nm": 1,
-    "_N": 0,
-    "_kPa": 1,
-    "_mps2": 2,
-    "_mps": 2,
-    "_radps": 2,
-    "_rad": 3,
-    "_deg": 1,
-    "_m": 3,
-    "_s": 3,
-    "_Hz": 1,
-    "_kg": 1,
-    "_pct": 1,
+# unit suffix of a column name -> (unit shown in its header, decimals of its cells; None: 4
+# significant digits); the longest matching suffix wins
+UNITS_BY_SUFFIX: dict[str, tuple[str, int | None]] = {
+    "_N_per_m": ("N/m", 0),
+    "_Nm_per_rad": ("N·m/rad", 0),
+    "_Ns_per_m": ("N·s/m", 0),
+    "_Nms": ("N·m·s", 2),
+    "_Nm": ("N·m", 1),
+    "_N": ("N", 0),
+    "_kPa": ("kPa", 1),
+    "_mps2": ("m/s²", 2),
+    "_mps": ("m/s", 2),
+    "_radps": ("rad/s", 2),
+    "_rad": ("rad", 3),
+    "_deg": ("°", 1),
+    "_m": ("m", 3),
+    "_s": ("s", 3),
+    "_Hz": ("Hz", 1),
+    "_hz": ("Hz", None),  # filter cut-offs (6, 10, 20 Hz) as they are set
+    "_kg": ("kg", 1),
+    "_pct": ("%", 1),
 }
 DIMENSIONLESS_DECIMALS = {
     "r2": 3,
@@ -88,11 +90,12 @@ def format_value(column: str, value: Any) -> str:
     if isinstance(value, int | np.integer):
         return str(int(value))
     if isinstance(value, float | np.floating):
-        matches = [s for s in DECIMALS_BY_SUFFIX if column.endswith(s)]
+        matches = [s for s in UNITS_BY_SUFFIX if column.endswith(s)]
+        decimals = UNITS_BY_SUFFIX[max(matches, key=len)][1] if matches else None
         if column in DIMENSIONLESS_DECIMALS:
             text = f"{value:.{DIMENSIONLESS_DECIMALS[column]}f}"
-        elif matches:
-            text = f"{value:.{DECIMALS_BY_SUFFIX[max(matches, key=len)]}f}"
+        elif decimals is not None:
+            text = f"{value:.{decimals}f}"
         else:
             text = f"{value:.4g}"
         return text[1:] if text.startswith("-") and float(text) == 0 else text
@@ -100,26 +103,6 @@ def format_value(column: str, value: Any) -> str:
     return text if len(text) <= TEXT_CELL_CHARS else text[: TEXT_CELL_CHARS - 1] + "…"
 
 
-UNIT_BY_SUFFIX = {
-    "_N_per_m": "N/m",
-    "_Nm_per_rad": "N·m/rad",
-    "_Ns_per_m": "N·s/m",
-    "_Nms": "N·m·s",
-    "_Nm": "N·m",
-    "_N": "N",
-    "_kPa": "kPa",
-    "_mps2": "m/s²",
-    "_mps": "m/s",
-    "_radps": "rad/s",
-    "_rad": "rad",
-    "_deg": "°",
-    "_m": "m",
-    "_s": "s",
-    "_Hz": "Hz",
-    "_hz": "Hz",
-    "_kg": "kg",
-    "_pct": "%",
-}
 HEADER_WORDS = {"r2": "R²", "n": "n", "ci": "CI", "vx0": "vx0", "vy0": "vy0", "x0": "x0"}
 HEADER_CHARS = 12
 
@@ -128,12 +111,12 @@ def header(column: str) -> list[str]:
     """The human header of a table column, wrapped in lines of about 12 characters: words of
     the name without its unit suffix, then the unit in brackets (``k2_ci_low_Nm_per_rad`` ->
     ``k2 CI low``, ``(N·m/rad)``; ``touchdown_s`` -> ``touchdown (s)``; ``r2`` -> ``R²``)."""
-    matches = [s for s in UNIT_BY_SUFFIX if column.endswith(s) and len(column) > len(s)]
+    matches = [s for s in UNITS_BY_SUFFIX if column.endswith(s) and len(column) > len(s)]
     suffix = max(matches, key=len) if matches else ""
     stem = column[: len(column) - len(suffix)] if suffix else column
     words = [HEADER_WORDS.get(w, w) for w in stem.split("_") if w]
     if suffix:
-        words.append(f"({UNIT_BY_SUFFIX[suffix]})")
+        words.append(f"({UNITS_BY_SUFFIX[suffix][0]})")
     lines: list[str] = []
     for word in words:
         if lines and len(lines[-1]) + 1 + len(word) <= HEADER_CHARS:
