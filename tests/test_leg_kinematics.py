@@ -234,3 +234,30 @@ def test_com_check_names_why_it_is_missing():
     y[com.time < truth["touchdown_s"] + 0.1] = np.nan
     rmse, note = _checked(landing, com.with_channels({"com_m": y}))
     assert math.isnan(rmse) and "at touchdown" in note
+
+
+# -- against real force plates (tests/data/forceplate; docs/validation.md "Leg stiffness") ----
+@pytest.mark.parametrize("kind", ["CMJ", "SJ"])
+def test_force_plate_flight_and_touchdown_velocity_at_1000_hz(kind):
+    """On the real 1000 Hz plates the leg compression's own take-off and touchdown give the
+    authors' flight time within 1 ms, so its touchdown velocity -g T / 2 within 5 mm/s of the
+    rule's (at 50-100 Hz they do not: the caveat in docs/validation.md)."""
+    from pipeline.events import detect_jumps
+    from pipeline.stages import defaults
+    from tests.test_events_forceplate import PLATE_HZ, authors_rule, read_plates
+
+    lr = read_plates(kind, "dual")
+    rule = authors_rule(lr.sum(axis=1))
+    flight_rule = rule["landing_s"] - rule["takeoff_s"]
+    t = np.arange(len(lr)) / PLATE_HZ
+    left, right = np.round(lr[:, 0]), np.round(lr[:, 1])
+    found = detect_jumps(
+        TimeSeries(t, {"left_force_N": left, "right_force_N": right}), **defaults("events")
+    )
+    (jump,) = found.jumps
+    landing = landing_from_force(
+        t, left + right, jump.takeoff_s, jump.touchdown_s, found.body_weight.value_N
+    )
+    flight = landing.info["touchdown_s"] - landing.info["takeoff_s"]
+    assert flight == pytest.approx(flight_rule, abs=0.001)
+    assert landing.info["touchdown_vy_mps"] == pytest.approx(-G * flight_rule / 2, abs=0.005)
