@@ -38,14 +38,13 @@ COLUMNS = {
 @click.option(
     "--insole-samples",
     type=click.Choice(["point", "interval_mean"]),
-    default="point",
-    show_default=True,
+    default=None,
     help="What a sample is: the force at its time, or the mean force over its interval "
-    "(sets the sub-sample timing of take-off and touchdown; as the events stage's "
-    "insole_samples).",
+    "(sets the sub-sample timing of take-off and touchdown); default: the events stage's "
+    "insole_samples (docs/interfaces.md).",
 )
 def events(
-    insole_file: Path, as_json: bool, body_weight_N: float | None, insole_samples: str
+    insole_file: Path, as_json: bool, body_weight_N: float | None, insole_samples: str | None
 ) -> None:
     """List the jumps in an insole recording, in the file's own time.
 
@@ -77,7 +76,8 @@ def events(
             path=insole_file,
         )
     try:
-        params = defaults("events") | {"insole_samples": insole_samples}
+        params = defaults("events")
+        params["insole_samples"] = insole_samples or params["insole_samples"]
         found = detect_jumps(insoles, body_weight_N=body_weight_N, **params)
     except JumplabError as err:
         raise JumplabError(err.problem, path=insole_file, where=err.where) from None

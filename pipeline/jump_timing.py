@@ -69,7 +69,7 @@ class FlightFloor:
     sd_N: float
     level_above_N: float
     interior: tuple[int, int]
-    samples: str = "point"
+    samples: str
 
     def loaded(self, value: float) -> bool:
         """Whether a force (N) is above the floor's level (False for NaN)."""
@@ -85,7 +85,7 @@ def flight_floor(
     margin_s: float,
     floor_sd: float,
     floor_min_N: float,
-    samples: str = "point",
+    samples: str,
 ) -> FlightFloor | None:
     """The floor of the flight whose coarse flight samples are ``first_flight`` up to (not
     including) ``first_contact`` on the uniform times ``t`` (s) and force ``f`` (N); None when

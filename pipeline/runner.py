@@ -35,16 +35,19 @@ def unit_input_files(session_dir: Path, subject_file: Path | None = None) -> dic
     (``subject_file``, else the session's or its parent's ``subject.json``) and every recording
     and labels file the manifest names, wherever they lie. What cannot be read is left out
     (the manifest checks report it)."""
-    session_dir = Path(session_dir)
-    manifest_path = session_dir / "session.json"
-    found: dict[str, Path] = {"session.json": manifest_path.resolve()}
+    try:
+        manifest = read_json(Path(session_dir) / "session.json")
+    except JumplabError:
+        manifest = None
+    return _files_read(Path(session_dir), manifest, subject_file)
+
+
+def _files_read(session_dir: Path, manifest: Any, subject_file: Path | None) -> dict[str, Path]:
+    """:func:`unit_input_files` given the parsed manifest (None: unreadable)."""
+    found: dict[str, Path] = {"session.json": (session_dir / "session.json").resolve()}
     subject_file = subject_file or find_subject_file(session_dir)
     if subject_file is not None:
         found["subject.json"] = Path(subject_file).resolve()
-    try:
-        manifest = read_json(manifest_path)
-    except JumplabError:
-        return found
     named = dict(manifest.get("files") or {}) if isinstance(manifest, dict) else {}
     if isinstance(manifest, dict) and isinstance(manifest.get("labels"), str):
         named["labels"] = manifest["labels"]
@@ -59,11 +62,11 @@ def session_input_hashes(session_dir: Path, subject_file: Path | None = None) ->
     so that a change to any file the unit reads reruns it."""
     manifest_path = Path(session_dir) / "session.json"
     try:
-        read_json(manifest_path)
+        manifest = read_json(manifest_path)
     except JumplabError as err:
         raise JumplabError(f"cannot read the session manifest ({err.problem})",
                            path=manifest_path) from None  # fmt: skip
-    files = unit_input_files(session_dir, subject_file)
+    files = _files_read(Path(session_dir), manifest, subject_file)
     return {kind: file_sha256(path) for kind, path in sorted(files.items()) if path.is_file()}
 
 
