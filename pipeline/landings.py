@@ -160,6 +160,16 @@ def mean_knee_angle_rad(joints: Mapping[str, np.ndarray]) -> np.ndarray:
     return 0.5 * (angles[0] + angles[1])
 
 
+def quiet_standing_weight_N(bridged_insoles: TimeSeries) -> float | None:
+    """The record's quiet-standing weight (N, :func:`~pipeline.events.estimate_body_weight_N`)
+    from the left + right ``force_N`` of :func:`bridge_insole_gaps`; None without one."""
+    total = bridged_insoles["left_force_N"] + bridged_insoles["right_force_N"]
+    finite = np.isfinite(total)
+    if finite.sum() <= 100:
+        return None
+    return estimate_body_weight_N(bridged_insoles.time[finite], total[finite])
+
+
 def bridge_insole_gaps(insoles: TimeSeries, max_gap_s: float = INSOLE_MAX_GAP_S) -> TimeSeries:
     """A copy whose floating channels have NaN runs of at most ``max_gap_s`` (s) linearly
     bridged (:func:`pipeline.filters.fill_short_gaps`): real exports leave a side's fields empty
@@ -272,11 +282,7 @@ def extract_landings(
             list(jumps), com_ts.select(["com_m"]), min_forward_m=forward_threshold_m
         )
     forces = bridge_insole_gaps(insoles.select(["left_force_N", "right_force_N"]))
-    total = forces["left_force_N"] + forces["right_force_N"]
-    finite = np.isfinite(total)
-    body_weight = (
-        estimate_body_weight_N(forces.time[finite], total[finite]) if finite.sum() > 100 else None
-    )
+    body_weight = quiet_standing_weight_N(forces)
     rows, windows = [], []
     for number, (jump, jump_type) in enumerate(zip(jumps, types, strict=True), start=1):
         if jump.touchdown_s is None:

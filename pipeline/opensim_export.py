@@ -22,8 +22,10 @@ OpenSim's +z, and the pin joints turn about +z: OpenSim's ``knee_l_moment`` is j
 ``left_knee_Nm`` with the same sign (extensor > 0), ``ankle_l_moment`` its ``left_ankle_Nm``.
 
 Inputs are those of the torque stage (:mod:`pipeline.torque_session`, docs/model.md §8) over
-the whole session on its 100 Hz grid: the unfiltered joints (gaps bridged) and insoles,
-everything low-passed once at the stage's ``cutoff_hz``; the horizontal GRF estimated as the
+the whole session on its 100 Hz grid: the unfiltered joints (gaps bridged) and insoles, the
+forces on the weight scale of the session's quiet standing (the torque stage takes each
+jump's own standing before it, :func:`pipeline.torque_session.force_scale`; the two agree to
+the insoles' unloaded reading, under 1 %), everything low-passed once at the stage's ``cutoff_hz``; the horizontal GRF estimated as the
 stage does (``horizontal_force``); both as the session's stage ran (:func:`torque_parameters`).
 IK and ID therefore get the same, already filtered, inputs (the ID setup filters nothing
 more: ``lowpass_cutoff_frequency_for_coordinates`` = -1).
@@ -107,14 +109,21 @@ def session_trial(
     from pipeline.com import unfiltered_model_joints
     from pipeline.filters import lowpass
     from pipeline.io.moticon import insole_outline_m
-    from pipeline.landings import bridge_insole_gaps
+    from pipeline.landings import bridge_insole_gaps, quiet_standing_weight_N
     from pipeline.stages import defaults
     from pipeline.timeseries import TimeSeries
-    from pipeline.torque_session import GRID_RATE_HZ, PAD_S, inputs_on_grid, landing_curve
+    from pipeline.torque_session import (
+        GRID_RATE_HZ,
+        PAD_S,
+        force_scale,
+        inputs_on_grid,
+        landing_curve,
+    )
 
     params = defaults("torque") if params is None else params
     cutoff_hz = float(params["cutoff_hz"] if cutoff_hz is None else cutoff_hz)
     session, body = results["ingest"].session, results["com"].body
+    mass_kg = session.subject.mass_kg
     raw = unfiltered_model_joints(
         results["align"].kinect_lab, body, results["com"].series.info["com_parameters"]
     )
@@ -130,7 +139,10 @@ def session_trial(
     if stop - start < 2 * PAD_S + 1.0:
         raise JumplabError("the Kinect and insole records overlap by less than 2 s")
     grid = start + np.arange(int((stop - start) * GRID_RATE_HZ)) / GRID_RATE_HZ
-    inputs = inputs_on_grid(joints, bridged, grid, insole_outline_m(size)[1], grid, {})
+    gain, offset = force_scale(None, lambda: quiet_standing_weight_N(bridged), mass_kg)
+    inputs = inputs_on_grid(
+        joints, bridged, grid, insole_outline_m(size)[1], grid, {}, gain, offset
+    )
     curve = landing_curve(
         inputs,
         body,

@@ -8,7 +8,12 @@ Inputs per leg (``s`` = left / right), sagittal plane (lab x forward, y up; z dr
   near the toes, is the torque core's ``toe``), put on a 100 Hz grid by cubic splines;
 - segments: thigh_s, shank_s, foot_s of the fitted Hanavan model (mass, CoM fraction along the
   proximal→distal joint line, transverse inertia about the lateral axis);
-- vertical GRF: that foot's insole normal force, linearly resampled onto the grid;
+- vertical GRF: that foot's insole normal force, linearly resampled onto the grid and put on
+  the subject's weight scale (:func:`force_scale`): ``(F - offset/2) m g / S`` with the standing
+  force ``S`` (offset removed) and the unloaded reading ``offset`` of the jump's own force
+  landing (docs/model.md §14 step 1), or ``F m g / W`` with the session's quiet-standing weight
+  ``W`` when the jump has no quiet standing before it. Insole gains are off by a few per cent
+  per session (docs/validation.md "Landing torques"); the moments scale with them;
 - horizontal GRF: the insoles measure no shear, so the total is the whole-body ``F_x = m a_x``
   (docs/model.md §8) with ``a_x`` the second derivative of the Hanavan CoM of the filtered
   joints, shared between the feet in proportion to their normal force (none while the total
@@ -37,6 +42,7 @@ where the moment goes on rising beyond it is flagged (``*_at_edge``): the phase 
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -44,7 +50,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.filters import lowpass
-from pipeline.landings import LandingSet, bridge_insole_gaps
+from pipeline.landings import LandingSet, bridge_insole_gaps, quiet_standing_weight_N
 from pipeline.timeseries import TimeSeries
 from pipeline.torque import SegmentInertia, joint_moments_2d
 
@@ -78,6 +84,7 @@ TORQUE_COLUMNS = [
     "vy0_mps",
     "leg",
     "cutoff_hz",
+    "force_scale",
     "phase",
     "phase_end_s",
     "peak_knee_extensor_Nm",
@@ -164,8 +171,10 @@ def landing_inputs(
     landings: LandingSet,
     *,
     insole_size: int,
+    mass_kg: float,
 ) -> list[LandingInputs]:
-    """Per landing, the unfiltered inputs of :func:`landing_curve` (module docstring).
+    """Per landing, the unfiltered inputs of :func:`landing_curve` (module docstring), the
+    forces on the weight scale of :func:`force_scale` (``info["force_scale"]``).
 
     ``joints``: the lab-frame joints on the Kinect grid, gaps bridged, not filtered (s, m);
     ``insoles``: ``{s}_force_N`` (N) and ``{s}_cop`` (normalised) on the Kinect clock.
@@ -180,10 +189,40 @@ def landing_inputs(
     n0 = int(round(-WINDOW_START_S * GRID_RATE_HZ))
     n1 = int(round(WINDOW_STOP_S * GRID_RATE_HZ))
     rel = np.arange(-n0 - n_pad, n1 + n_pad + 1) / GRID_RATE_HZ
-    return [
-        inputs_on_grid(joints, bridged, float(td) + rel, insole_length, rel, dict(window.info))
-        for td, window in zip(landings.table["touchdown_s"], landings.windows, strict=True)
-    ]
+
+    @functools.cache
+    def session_weight_N() -> float | None:
+        return quiet_standing_weight_N(bridged)
+
+    out = []
+    for td, window in zip(landings.table["touchdown_s"], landings.windows, strict=True):
+        gain, offset = force_scale(window.info.get("insole_landing"), session_weight_N, mass_kg)
+        inputs = inputs_on_grid(
+            joints, bridged, float(td) + rel, insole_length, rel, dict(window.info), gain, offset
+        )
+        out.append(inputs)
+    return out
+
+
+def force_scale(
+    insole_landing: TimeSeries | None, session_weight_N, mass_kg: float
+) -> tuple[float, float]:
+    """(gain, offset per foot in N) that put the insoles' normal forces on the subject's
+    weight: ``F_scaled = (F - offset) gain`` (module docstring). From the jump's force landing
+    (docs/model.md §14 step 1: ``gain = m g / S``, the unloaded reading split between the
+    feet) when it has one, else ``m g / W`` of the session's quiet standing
+    (``session_weight_N()``, N), else (NaN, 0): the forces as read."""
+    from pipeline.constants import GRAVITY_MPS2
+
+    weight = mass_kg * GRAVITY_MPS2
+    if insole_landing is not None:
+        info = insole_landing.info
+        if info.get("standing_force_N", 0) > 0:
+            return weight / float(info["standing_force_N"]), 0.5 * float(info["force_offset_N"])
+    standing = session_weight_N()
+    if standing is not None and standing > 0:
+        return weight / standing, 0.0
+    return float("nan"), 0.0
 
 
 def inputs_on_grid(
@@ -193,12 +232,17 @@ def inputs_on_grid(
     insole_length_m: float,
     time_s: np.ndarray,
     info: dict,
+    force_gain: float,
+    force_offset_N: float,
 ) -> LandingInputs:
     """The unfiltered inputs (module docstring) at the clock times ``grid`` (s), labelled with
-    ``time_s`` (s since touchdown for a landing; the clock time for a whole session)."""
+    ``time_s`` (s since touchdown for a landing; the clock time for a whole session), the
+    normal forces scaled by :func:`force_scale`'s ``force_gain`` (NaN: as read) and
+    ``force_offset_N`` (N per foot); ``info["force_scale"]`` records the gain."""
     pos = spline_resampled(joints, joints.channels, grid)
     frc = bridged_insoles.resampled(grid)
-    force = {s: np.clip(frc[f"{s}_force_N"], 0.0, None) for s in SIDES}
+    gain = 1.0 if np.isnan(force_gain) else force_gain
+    force = {s: np.clip((frc[f"{s}_force_N"] - force_offset_N) * gain, 0.0, None) for s in SIDES}
     cop = {
         s: cop_x_m(
             pos[f"ANKLE_{s.upper()}"],
@@ -209,7 +253,7 @@ def inputs_on_grid(
         )
         for s in SIDES
     }
-    return LandingInputs(time_s, pos, force, cop, info)
+    return LandingInputs(time_s, pos, force, cop, {**info, "force_scale": force_gain})
 
 
 def landing_curve(
@@ -425,6 +469,7 @@ def torques_table(
                     "jump": int(land["jump"]),
                     "leg": leg,
                     "cutoff_hz": float(curve.info["cutoff_hz"]),
+                    "force_scale": float(curve.info.get("force_scale", np.nan)),
                     "phase": phase,
                     "phase_end_s": end,
                     "peak_knee_extensor_Nm": pk,

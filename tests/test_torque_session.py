@@ -104,7 +104,7 @@ def static_session(knee_deg=160.0, cop=(0.10, -0.05), duration_s=6.0):
 def static_curve(cop, horizontal_force="com_acceleration"):
     body, joints, insoles, com_ts, landings = static_session(cop=cop)
     kinematics = TimeSeries(com_ts.time, {n: joints[n] for n in model_joints(body)})
-    (inputs,) = landing_inputs(kinematics, insoles, landings, insole_size=SIZE)
+    (inputs,) = landing_inputs(kinematics, insoles, landings, insole_size=SIZE, mass_kg=MASS)
     curve = landing_curve(
         inputs, body, mass_kg=MASS, cutoff_hz=20.0, horizontal_force=horizontal_force
     )

@@ -78,8 +78,10 @@ def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
     raw = unfiltered_model_joints(inputs["align"].kinect_lab, body, com.info["com_parameters"])
     joints = TimeSeries(raw.time, {name: raw.joints[name] for name in model_joints(body)})
     size = session.subject.insole_size or session.insoles.info.get("insole_size")
-    prepared = landing_inputs(joints, inputs["sync"].insoles, landings, insole_size=size)
     mass = session.subject.mass_kg
+    prepared = landing_inputs(
+        joints, inputs["sync"].insoles, landings, insole_size=size, mass_kg=mass
+    )
     cutoff = params["cutoff_hz"]
     how = params["horizontal_force"]
     curves = [
