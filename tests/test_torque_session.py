@@ -59,8 +59,9 @@ def test_cop_lies_on_the_heel_toe_axis():
     assert cop_x_m(ankle, foot, s, np.array([3.0, 3.0]), length) == pytest.approx([0.1, 0.1])
 
 
-def static_session(knee_deg=160.0, cop=(0.10, -0.05), duration_s=6.0):
-    """Quiet standing in the lab frame: constant pose, weight shared equally by the insoles."""
+def static_session(knee_deg=160.0, cop=(0.10, -0.05), duration_s=6.0, gain=1.0, offset_N=0.0):
+    """Quiet standing in the lab frame: constant pose, weight shared equally by the insoles,
+    which read ``gain`` x their force + ``offset_N``."""
     body = BodyModel.for_subject(H, MASS)
     t = np.arange(int(duration_s * 30)) / 30.0
     n = len(t)
@@ -77,8 +78,8 @@ def static_session(knee_deg=160.0, cop=(0.10, -0.05), duration_s=6.0):
     insoles = TimeSeries(
         ti,
         {
-            "left_force_N": np.full(len(ti), weight / 2),
-            "right_force_N": np.full(len(ti), weight / 2),
+            "left_force_N": np.full(len(ti), gain * weight / 2 + offset_N),
+            "right_force_N": np.full(len(ti), gain * weight / 2 + offset_N),
             "left_cop": np.tile([cop[0], 0.02], (len(ti), 1)),
             "right_cop": np.tile([cop[1], -0.02], (len(ti), 1)),
         },
@@ -101,8 +102,8 @@ def static_session(knee_deg=160.0, cop=(0.10, -0.05), duration_s=6.0):
     return body, joints, insoles, com_ts, landings
 
 
-def static_curve(cop, horizontal_force="com_acceleration"):
-    body, joints, insoles, com_ts, landings = static_session(cop=cop)
+def static_curve(cop, horizontal_force="com_acceleration", **insole_error):
+    body, joints, insoles, com_ts, landings = static_session(cop=cop, **insole_error)
     kinematics = TimeSeries(com_ts.time, {n: joints[n] for n in model_joints(body)})
     (inputs,) = landing_inputs(kinematics, insoles, landings, insole_size=SIZE, mass_kg=MASS)
     curve = landing_curve(
@@ -156,6 +157,19 @@ def test_static_standing_moments_are_weight_times_lever_arm():
     assert not both["peak_knee_at_edge"]  # a constant moment is not cut by the window
     # the CoP ahead of the ankles needs a plantarflexor moment
     assert (table["peak_ankle_plantarflexor_Nm"] > 0).all()
+
+
+def test_insole_gain_and_offset_errors_are_scaled_out_by_the_standing_weight():
+    """Insoles reading 6 % high plus 4 N each give the moments of the true weight: a jump
+    without quiet standing before it is scaled by the session's quiet standing (m g / W)."""
+    cop = (0.10, -0.05)
+    *_, exact = static_curve(cop)
+    *_, landings, curve = static_curve(cop, gain=1.06, offset_N=4.0)
+    for channel in ("left_knee_Nm", "right_ankle_Nm", "left_fy_N"):
+        np.testing.assert_allclose(curve[channel], exact[channel], rtol=1e-9, atol=1e-9)
+    table = torques_table(landings, [curve], phase="window", window_s=1.0)
+    weight = MASS * GRAVITY_MPS2
+    assert table["force_scale"].iloc[0] == pytest.approx(weight / (1.06 * weight + 8.0))
 
 
 def test_horizontal_force_from_the_com_direction_points_from_the_cop_at_the_com():
@@ -280,6 +294,12 @@ def test_session_torques_match_the_noise_free_generator(tmp_path, generated):
     result = run_session(folder, tmp_path / "out", until="torque")
     assert not result.error, result.error
     table = result.result("torque").table
+    # the generator's insoles read gain x force + offset, gain ~ N(1, 0.03) per foot: the factor
+    # from each jump's standing before it undoes their mean gain (docs/model.md §8)
+    gains = generated.insole_truth
+    mean_gain = 0.5 * (gains["gain_left"] + gains["gain_right"])
+    assert table["force_scale"].notna().all()
+    np.testing.assert_allclose(table["force_scale"] * mean_gain, 1.0, atol=0.005)
     both = table[table["leg"] == "both"].set_index("jump")
     truth = generated.jumps_table.set_index("jump")  # the noise-free peaks (truth/jumps.csv)
     assert set(both.index) == set(truth.index)
