@@ -48,8 +48,9 @@ For the stiffness fit, each window's ``info["insole_landing"]`` holds the landin
 insoles' own sample times (no force sample is interpolated): the force-platform CoM drop and
 vertical velocity of :func:`pipeline.leg_kinematics.landing_from_force` (time = s since its
 refined touchdown; channels ``grf_N``, ``com_drop_m``, ``com_drop_sd_m``, ``com_vy_mps``), the
-window's Kinect knee angle resampled onto those times (``knee_angle_rad``; ``info``
-``knee_angle_td_rad`` and ``knee_angle_lowest_rad`` at touchdown and at the lowest point), and
+window's Kinect knee angle as a function of that drop (:func:`knee_angle_on_drop`) at those
+times (``knee_angle_rad``; ``info`` ``knee_angle_td_rad`` and ``knee_angle_lowest_rad`` at
+touchdown and at the lowest point), and
 ``r_m`` = r_td − drop with r_td from :func:`pipeline.leg_kinematics.touchdown_radius`
 (``info["r_td_m"]``; NaN when the Kinect r and the force-derived drop disagree). None when the
 force does not allow it (no quiet standing before the jump, the record ends within 1.2 s of
@@ -87,6 +88,9 @@ WINDOW_RATE_HZ = 100.0
 WINDOW_START_S = -0.2
 WINDOW_STOP_S = 2.0
 INSOLE_MAX_GAP_S = 0.05  # insole gaps bridged (s), as the events stage does
+KNEE_FIT_S = 0.6
+"""The insole landing's knee angle is fitted on the drop over this long after touchdown (s)."""
+KNEE_FIT_MIN_SAMPLES = 10
 WINDOW_UNITS = {
     "com_rel_m": "m",
     "com_rel_vel_mps": "m/s",
@@ -433,6 +437,22 @@ def _one_landing(
     return row, window
 
 
+def knee_angle_on_drop(window_s: np.ndarray, knee_rad: np.ndarray, landing: TimeSeries):
+    """The knee angle (rad) as a quadratic in the force-derived CoM drop (m), fitted to the
+    window's Kinect knee angle over the contact's first ``KNEE_FIT_S`` (docs/model.md §14).
+
+    ``window_s``: the window's times in s since the landing's touchdown; ``knee_rad``: its knee
+    angle; ``landing``: the insole landing (``com_drop_m`` at its own times). Returns a function
+    of the drop; it gives NaN when fewer than ``KNEE_FIT_MIN_SAMPLES`` window samples have both.
+    """
+    drop = np.interp(window_s, landing.time, landing["com_drop_m"], left=np.nan, right=np.nan)
+    use = (window_s >= 0.0) & (window_s <= KNEE_FIT_S) & np.isfinite(drop) & np.isfinite(knee_rad)
+    if use.sum() < KNEE_FIT_MIN_SAMPLES:
+        return lambda d: np.full(np.shape(d), np.nan)[()]
+    coef = np.polyfit(drop[use], knee_rad[use], 2)
+    return lambda d: np.polyval(coef, d)
+
+
 def _insole_landing(
     raw_total_N: tuple[np.ndarray, np.ndarray],
     jump: Jump,
@@ -462,20 +482,17 @@ def _insole_landing(
     shift = float(jump.touchdown_s) - landing.info["touchdown_s"]
     r_td = touchdown_radius(rel_s, r_window_m, landing, shift)
     on_window = rel_s + shift  # window times in s since the landing's touchdown
-
-    def knee_at(t_s):
-        return np.interp(t_s, on_window, knee_rad, left=np.nan, right=np.nan)
-
+    knee_on_drop = knee_angle_on_drop(on_window, knee_rad, landing)
     info = {
         **landing.info,
         "r_td_m": r_td,
-        "knee_angle_td_rad": float(knee_at(0.0)),
-        "knee_angle_lowest_rad": float(knee_at(landing.info["lowest_s"])),
+        "knee_angle_td_rad": float(knee_on_drop(0.0)),
+        "knee_angle_lowest_rad": float(knee_on_drop(landing.info["com_drop_lowest_m"])),
     }
     data = {
         **landing.data,
         "r_m": r_td - landing["com_drop_m"],
-        "knee_angle_rad": knee_at(landing.time),
+        "knee_angle_rad": knee_on_drop(landing["com_drop_m"]),
         "kinect_dy_m": kinect_dy_on(landing, com_ts),
     }
     units = {**landing.units, "r_m": "m", "knee_angle_rad": "rad", "kinect_dy_m": "m"}
