@@ -269,7 +269,7 @@ def classification_figure(domains: Mapping[str, object], table: pd.DataFrame, *,
 
     rows = table[_forward(table) & table["condition"].isin(list(domains))]
     conditions = [c for c in domains if (rows["condition"] == c).any()] or [next(iter(domains))]
-    fig, axes = new_figure(1, len(conditions), height_in=4.2)
+    fig, axes = new_figure(1, len(conditions), height_in=4.2, margins_in={"top": 0.55})
     for ax, condition in zip(axes[0], conditions, strict=True):
         dom = domains[condition]
         draw_domain(ax, dom, colour=law_colour(condition, "tab:blue"), shade=True)

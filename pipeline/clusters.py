@@ -378,7 +378,10 @@ def comparison_figure(
     curves = _cluster_curves(cluster_result, windows, params, controller)
     if not curves:
         raise JumplabError("no cluster has jumps within one SD of its mean to draw")
-    fig, axes = new_figure(len(curves), 4, height_in=1.9 * len(curves) + 0.4, sharex=True)
+    margins = {"top": 0.55, "bottom": 0.85, "left": 0.6, "wspace": 0.6, "hspace": 0.45}
+    fig, axes = new_figure(
+        len(curves), 4, height_in=1.9 * len(curves) + 0.4, margins_in=margins, sharex=True
+    )
     for i, cc in enumerate(curves):
         after = cc.time_s >= 0
         t = cc.time_s[after]
@@ -391,6 +394,6 @@ def comparison_figure(
             if j == 0:
                 ax.set_title(f"cluster {cc.cluster} (n = {cc.n_jumps})", loc="left")
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=2)
+    fig.legend(handles, labels, loc="lower center", ncols=2)
     fig.suptitle(title or "CoM relative to the ankle: measurement vs model")
     return fig

@@ -15,7 +15,7 @@ def cluster_scatter_figure(result: ClusterResult, domain=None, *, title: str = "
     (:class:`pipeline.model.domain.StableDomain`) shaded."""
     from pipeline.figures import label, new_figure
 
-    fig, axes = new_figure(1, 2, height_in=3.6, width_ratios=(1, 2.2))
+    fig, axes = new_figure(1, 2, height_in=3.6, margins_in={"top": 0.45}, width_ratios=(1, 2.2))
     ax = axes[0, 0]
     ks = sorted(result.silhouette)
     ax.plot(ks, [result.silhouette[k] for k in ks], "o-", color="k")

@@ -189,7 +189,9 @@ def simulate_control_comparison(
     data = pd.concat(parts, ignore_index=True)[COMPARISON_COLUMNS]
     data.attrs["settling_time_s"] = settle
 
-    fig, axes = new_figure(2, 2, height_in=5.0, sharex=True)
+    fig, axes = new_figure(
+        2, 2, height_in=5.0, margins_in={"top": 0.55, "hspace": 0.4}, sharex=True
+    )
     for controller, part in data.groupby("controller", sort=False):
         colour = law_colour(controller, "k")
         style = law_linestyle(controller, "-")
@@ -289,7 +291,9 @@ def belt_response_figure(windows: Sequence[TimeSeries], *, title: str = ""):
     acc = np.array([_time_derivative(time, s) for s in speed])
     after = time >= 0
     t = time[after]
-    fig, axes = new_figure(2, 1, height_in=4.6, sharex=True)
+    fig, axes = new_figure(
+        2, 1, height_in=4.6, margins_in={"top": 0.55, "hspace": 0.4}, sharex=True
+    )
     for values, name, colour in (
         (com, "CoM vx (absolute)", "tab:blue"),
         (speed, "belt speed", "tab:orange"),
@@ -330,7 +334,9 @@ def control_effect_figure(
     if not groups:
         raise JumplabError("no landing window to compare conditions with")
     settle = settling_time(windows, threshold_mps).set_index("condition")["settling_time_s"]
-    fig, axes = new_figure(3, 1, height_in=6.6, sharex=True)
+    fig, axes = new_figure(
+        3, 1, height_in=6.6, margins_in={"top": 0.55, "hspace": 0.4}, sharex=True
+    )
     channels = (
         (lambda w: w["com_rel_m"][:, 0], "x: CoM − ankle (m)", "(a) horizontal position"),
         (lambda w: w["com_rel_m"][:, 1], "y: CoM above ankle (m)", "(b) vertical position"),

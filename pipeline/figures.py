@@ -1,7 +1,7 @@
 """Shared plotting helpers for the study figures: one style, labelled axes, mean ± SD bands.
 
 Every study figure (stiffness, clusters, domains, control) is built with :func:`new_figure`
-(A4-text-width sizes, constrained layout, 9-pt fonts), draws averages with :func:`band` and is
+(A4-text-width sizes, fixed margins, 9-pt fonts), draws averages with :func:`band` and is
 written with :func:`save` (atomic, via :func:`pipeline.io.atomic.save_figure`, then closed).
 matplotlib is imported lazily with the Agg backend, so importing this module stays cheap and
 nothing needs a display.
@@ -40,8 +40,24 @@ def pyplot():
     return plt
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, *, height_in: float | None = None, **kwargs):
-    """A figure at A4 text width (7 in) with the shared style and constrained layout.
+MARGINS_IN = {"left": 0.75, "right": 0.15, "bottom": 0.5, "top": 0.3, "wspace": 0.8, "hspace": 0.55}
+"""Default margins of :func:`new_figure` (inches): room for 8-pt tick labels of up to six
+characters and a 9-pt axis label on the left and below, an axes title on top; ``wspace`` and
+``hspace`` are the gaps between the axes."""
+
+
+def new_figure(
+    nrows: int = 1,
+    ncols: int = 1,
+    *,
+    height_in: float | None = None,
+    margins_in: dict[str, float] | None = None,
+    **kwargs,
+):
+    """A figure at A4 text width (7 in) with the shared style and fixed margins.
+
+    Margins are fixed, not measured: a layout engine measuring every text costs more than
+    drawing the figure.
 
     Parameters
     ----------
@@ -49,6 +65,9 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, height_in: float | None = None
         Subplot grid.
     height_in
         Figure height (inches); default 2.4 in per row.
+    margins_in
+        Margins and gaps (inches) that differ from :data:`MARGINS_IN` (e.g. ``{"top": 0.55}``
+        for a suptitle above axes titles).
     **kwargs
         Passed to ``plt.subplots`` (e.g. ``sharex=True``).
 
@@ -59,14 +78,20 @@ def new_figure(nrows: int = 1, ncols: int = 1, *, height_in: float | None = None
     """
     plt = pyplot()
     plt.rcParams.update(STYLE)
-    height = 2.4 * nrows if height_in is None else height_in
+    width, height = A4_TEXT_WIDTH_IN, 2.4 * nrows if height_in is None else height_in
+    m = {**MARGINS_IN, **(margins_in or {})}
+    axes_w = (width - m["left"] - m["right"] - (ncols - 1) * m["wspace"]) / ncols
+    axes_h = (height - m["top"] - m["bottom"] - (nrows - 1) * m["hspace"]) / nrows
+    grid = {
+        "left": m["left"] / width,
+        "right": 1 - m["right"] / width,
+        "bottom": m["bottom"] / height,
+        "top": 1 - m["top"] / height,
+        "wspace": m["wspace"] / axes_w,
+        "hspace": m["hspace"] / axes_h,
+    }
     fig, axes = plt.subplots(
-        nrows,
-        ncols,
-        figsize=(A4_TEXT_WIDTH_IN, height),
-        layout="constrained",
-        squeeze=False,
-        **kwargs,
+        nrows, ncols, figsize=(width, height), gridspec_kw=grid, squeeze=False, **kwargs
     )
     return fig, axes
 

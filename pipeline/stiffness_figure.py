@@ -54,7 +54,7 @@ def stiffness_figure(
     from pipeline.figures import band, label, mean_sd, new_figure
 
     series = calibrated(series, mass_kg=mass_kg)
-    fig, grid_axes = new_figure(2, 2, height_in=5.6)
+    fig, grid_axes = new_figure(2, 2, height_in=5.6, margins_in={"top": 0.55, "hspace": 0.8})
     spec = grid_axes[0, 0].get_gridspec()
     for ax in grid_axes[0]:
         ax.remove()

@@ -186,7 +186,7 @@ def effects_figure(comparison: pd.DataFrame, *, title: str = ""):
     from pipeline import figures
     from pipeline.model.controllers import law_colour
 
-    fig, axes = figures.new_figure(1, 1, height_in=2.6)
+    fig, axes = figures.new_figure(1, 1, height_in=2.6, margins_in={"left": 1.5, "top": 0.15})
     ax = axes[0, 0]
     shown = comparison.dropna(subset=["effect_pct"]).reset_index(drop=True)
     for i, row in shown.iterrows():

@@ -448,7 +448,9 @@ def simulate_batch(
     vy0 = params.vy0_mps if vy0_mps is None else vy0_mps
     arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x0_m, y0, vx0_mps, vy0)))
     shape = arrays[0].shape
-    x0, y0a, vx0, vy0a = (np.ascontiguousarray(a.ravel()) for a in arrays)
+    # copies: contiguous and writeable, so that every call has the one compiled signature
+    # (numba types a read-only array, such as a pandas column's, as another signature)
+    x0, y0a, vx0, vy0a = (a.ravel().copy() for a in arrays)
     horizon = params.horizon_s if horizon_s is None else horizon_s
     n_steps = max(1, math.ceil(horizon / min(dt_s, max_stable_step(params)) - 1e-9))
     dt = horizon / n_steps

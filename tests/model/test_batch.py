@@ -120,3 +120,16 @@ def test_unknown_controller_is_a_jumplab_error():
 
     with pytest.raises(JumplabError, match="unknown controller"):
         simulate_batch(BASE, "sand", [0.0], [0.0])
+
+
+def test_read_only_inputs_use_the_warmed_signature():
+    """A read-only array (a pandas column's) compiles no second signature: the one
+    ``make install`` warms serves every call (a second one cost a fresh install's first run
+    tens of seconds in the classify stage)."""
+    from pipeline.model import batch
+
+    x0 = np.linspace(-0.1, 0.1, 4)
+    x0.flags.writeable = False
+    batch.simulate_batch(BASE, "none", x0, np.linspace(0.0, 1.0, 4))
+    batch.simulate_batch(BASE, "none", x0, 0.5, y0_m=x0 + 0.9, vy0_mps=x0 - 1.0)
+    assert len(batch._integrate.signatures) == 1
