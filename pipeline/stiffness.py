@@ -316,12 +316,15 @@ def fit_stiffness(
     l = float(segment_length_m)
     point = _fit_once(series, l, mass_kg, damping_ratio)
     keys = series["key"].unique()
-    groups = {k: g for k, g in series.groupby("key")}
+    rows_of = {k: np.flatnonzero(series["key"].to_numpy() == k) for k in keys}
     rng = np.random.default_rng(seed)
     boot = {p: [] for p in PHASES}
     for _ in range(n_boot):
         pick = rng.choice(keys, size=len(keys), replace=True)
-        sample = pd.concat([groups[k].assign(key=i) for i, k in enumerate(pick)], ignore_index=True)
+        # the picked jumps' rows one after the other, each jump renumbered by its draw
+        rows = np.concatenate([rows_of[k] for k in pick])
+        draw = np.repeat(np.arange(len(pick)), [len(rows_of[k]) for k in pick])
+        sample = series.iloc[rows].reset_index(drop=True).assign(key=draw)
         for phase, values in _fit_once(sample, l, mass_kg, damping_ratio).items():
             boot[phase].append(values[:2])
     subjects = {str(w.info.get("subject", "")) for w in windows}

@@ -19,6 +19,12 @@ DESCENT = 0  # touchdown → lowest CoM point (eccentric stiffness, no damping),
 ASCENT = 1  # after the lowest point (concentric stiffness, damping D), docs/model.md §3
 
 
+def _clip(value, low, high):
+    """``np.clip`` (the same numbers, NaN kept) at a fraction of its cost on scalars, where
+    the reference integrator calls it (every right-hand-side evaluation)."""
+    return np.minimum(np.maximum(value, low), high)
+
+
 def natural_frequency(r_m):
     """LIP natural frequency w0 = sqrt(g / r) (rad/s), docs/model.md §1."""
     return np.sqrt(GRAVITY_MPS2 / r_m)
@@ -31,7 +37,7 @@ def extrapolated_com(x_m, vx_mps, r_m):
 
 def centre_of_pressure(u_star_m, foot_heel_m, foot_toe_m):
     """CoP law u = clip(u*, u_min, u_max) (m), docs/model.md §1 (paper eq. 6)."""
-    return np.clip(u_star_m, foot_heel_m, foot_toe_m)
+    return _clip(u_star_m, foot_heel_m, foot_toe_m)
 
 
 def lip_closed_form(t_s, x0_m, v0_mps, u_m, w0_radps):
@@ -44,7 +50,7 @@ def lip_closed_form(t_s, x0_m, v0_mps, u_m, w0_radps):
 
 def knee_angle(r_m, com_hip_offset_m, segment_length_m):
     """Knee angle alpha(r) = 2 arcsin(clip((r - c) / (2 l), 0, 1)) (rad), docs/model.md §2."""
-    ratio = np.clip((np.asarray(r_m) - com_hip_offset_m) / (2 * segment_length_m), 0.0, 1.0)
+    ratio = _clip((np.asarray(r_m) - com_hip_offset_m) / (2 * segment_length_m), 0.0, 1.0)
     return 2 * np.arcsin(ratio)
 
 
@@ -91,7 +97,7 @@ not jump at touchdown (docs/model.md §3)."""
 
 def descent_damping_share(r_m, rest_length_m):
     """The share (0-1) of the descent damping acting at compression r0 - r (docs/model.md §3)."""
-    return np.clip((rest_length_m - r_m) / DESCENT_DAMPING_ONSET_M, 0.0, 1.0)
+    return _clip((rest_length_m - r_m) / DESCENT_DAMPING_ONSET_M, 0.0, 1.0)
 
 
 def ground_reaction_force(r_m, r_dot_mps, rest_length_m, stiffness_N_per_m, damping_Ns_per_m):
