@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from pipeline.timeseries import TimeSeries
-from pipeline.torque_session import extensor_moments
+from pipeline.torque_peaks import extensor_moments
 
 
 def landing_moments_figure(curves: Sequence[TimeSeries], *, stop_s: float = 1.0):

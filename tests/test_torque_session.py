@@ -15,15 +15,13 @@ from pipeline.report.tables import validate_table
 from pipeline.stages import defaults
 from pipeline.timeseries import TimeSeries
 from pipeline.torque_figure import landing_moments_figure
+from pipeline.torque_peaks import absorption_end_s, peak_in_phase, torques_table
 from pipeline.torque_session import (
     HEEL_SHARE,
-    absorption_end_s,
     cop_x_m,
     landing_curve,
     landing_inputs,
-    peak_in_phase,
     split_horizontal_force,
-    torques_table,
 )
 
 H, MASS, SIZE = 1.75, 70.0, 7

@@ -64,12 +64,8 @@ def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
     from pipeline.io.atomic import write_csv
     from pipeline.timeseries import TimeSeries
     from pipeline.torque_figure import landing_moments_figure
-    from pipeline.torque_session import (
-        landing_curve,
-        landing_inputs,
-        sensitivity_table,
-        torques_table,
-    )
+    from pipeline.torque_peaks import sensitivity_table, torques_table
+    from pipeline.torque_session import landing_curve, landing_inputs
 
     session, landings = inputs["ingest"].session, inputs["landings"].landings
     if not len(landings.table):

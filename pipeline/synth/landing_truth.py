@@ -19,6 +19,7 @@ import pandas as pd
 
 from pipeline.model.controllers import NO_CONTROL
 from pipeline.timeseries import TimeSeries
+from pipeline.torque_peaks import absorption_end_s, extensor_moments, peak_in_phase
 from pipeline.torque_session import (
     GRID_RATE_HZ,
     PAD_S,
@@ -26,10 +27,7 @@ from pipeline.torque_session import (
     WINDOW_START_S,
     WINDOW_STOP_S,
     LandingInputs,
-    absorption_end_s,
-    extensor_moments,
     landing_curve,
-    peak_in_phase,
 )
 
 EFFECT_COLUMNS = ("joint", "controller", "baseline_Nm", "effect_Nm", "effect_pct", "n_landings")
@@ -40,7 +38,7 @@ JOINTS = {"knee": 0, "ankle": 1}  # index into extensor_moments()
 def noise_free_landings(gen) -> list[tuple[LandingInputs, TimeSeries]]:
     """Per jump of a :class:`~pipeline.synth.study.GeneratedSession`: its noise-free torque
     inputs (time since touchdown on the torque grid) and a window with the CoM height above
-    the ankles (``com_rel_m``), for :func:`~pipeline.torque_session.absorption_end_s`."""
+    the ankles (``com_rel_m``), for :func:`~pipeline.torque_peaks.absorption_end_s`."""
     from pipeline.synth.skeleton import pose
 
     subject, timeline = gen.subject, gen.timeline

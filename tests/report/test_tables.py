@@ -119,7 +119,7 @@ def test_units_agree_with_the_unit_suffix_of_the_name():
     ("name", "module", "attribute"),
     [
         ("landings", "pipeline.landings", "TABLE_COLUMNS"),
-        ("torques", "pipeline.torque_session", "TORQUE_COLUMNS"),
+        ("torques", "pipeline.torque_peaks", "TORQUE_COLUMNS"),
     ],
 )
 def test_schema_matches_the_stage_that_writes_the_table(name, module, attribute):
