@@ -10,7 +10,8 @@ Conventions
   :class:`~pipeline.errors.JumplabError` otherwise).
 - Channel names say what they are and carry their unit where it is not obvious from the
   ``units`` entry: ``left_force_N``, ``com_m`` (n, 3), ``belt_speed_mps``.
-- Missing samples are NaN (never dropped time).
+- Missing values are NaN; readers keep every sample that holds something (the Kinect reader
+  only counts, in ``info``, the frames that hold neither a body nor an IMU sample).
 - ``events`` is a list of :class:`Event` sorted by time.
 - ``info`` holds metadata from the source (device serials, joint names, file path...).
 """

@@ -359,16 +359,17 @@ def test_kinect_joint_far_away_is_refused_by_the_reader(study):
     assert "WRIST_LEFT is at [1e+300" in problem and "within 100 m of the camera" in problem
 
 
-EMPTY_FRAMES = 200_000
-EMPTY_FRAMES_MAX_RSS_MIB = 600
-"""Peak memory of ``validate`` on a session whose Kinect file holds ``EMPTY_FRAMES`` frames
-without a body: the reader's output arrays (1.8 kB a frame, 350 MiB) and the interpreter
-(about 50 MiB) fit: 400 MiB. The reader that parsed the whole document and built the joint
-arrays three times took 770 MiB."""
+EMPTY_FRAMES = 1_000_000
+EMPTY_FRAMES_MAX_RSS_MIB = 256
+"""Peak memory of ``validate`` on a session whose Kinect file (45 MB) holds ``EMPTY_FRAMES``
+frames without a body: the interpreter and libraries (about 56 MiB), the file's text (mapped,
+and decoded for the scan: 90 MiB) and 32 bytes a frame (timestamps, frame ids, where each frame
+lies in the text) fit, measured 163 MiB; one full-length row a frame (1.8 kB, as the reader
+kept until then) took 1.8 GiB."""
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ru_maxrss in KiB")
-def test_many_kinect_frames_without_a_body_cost_only_the_output_arrays(study):
+def test_many_kinect_frames_without_a_body_cost_only_what_they_hold(study):
     session = study.parent / "S1" / "vertical"
     manifest = json.loads((session / "session.json").read_text())
     (session / manifest["files"].pop("treadmill")).unlink()  # its log would not overlap
@@ -376,11 +377,12 @@ def test_many_kinect_frames_without_a_body_cost_only_the_output_arrays(study):
     path = _kinect(session)
     doc = json.loads(path.read_text())
     t0 = doc.pop("frames")[0]["timestamp_usec"]
-    frames = ", ".join(
-        f'{{"bodies": [], "timestamp_usec": {t0 + i * 1_000_000 // 30}}}'
-        for i in range(EMPTY_FRAMES)
-    )
-    path.write_text(json.dumps(doc)[:-1] + f', "frames": [{frames}]}}')
+    with path.open("w") as fh:  # one line, no frame separators: the scan cuts the frames
+        fh.write(json.dumps(doc)[:-1] + ', "frames": [')
+        for i in range(EMPTY_FRAMES):
+            sep = ", " if i else ""
+            fh.write(f'{sep}{{"bodies": [], "timestamp_usec": {t0 + i * 1_000_000 // 30}}}')
+        fh.write("]}")
     peak = (  # the CLI in a child of a child, so that only its own peak is read
         "import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True); "
         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"

@@ -11,8 +11,9 @@ Positions that look like metres (median pelvis distance from the camera under
 ``METRES_SUSPECT_MM`` "mm") or like another unit (median PELVIS-HEAD distance outside
 ``TRUNK_RANGE_MM``) are refused: the SDK always writes millimetres.
 
-The subject's joints are kept only for the frames that hold them until the full-length arrays
-(one row a frame, NaN without a body) are filled once, with no full-size intermediate.
+The series has a row for each frame that holds the subject's body or an IMU sample, and for
+the first and last frames (they bound the record); the other frames hold nothing and are only
+counted in ``info`` (``frames``, ``frames_without_body``), so memory follows the content.
 """
 
 from __future__ import annotations
@@ -77,8 +78,9 @@ class FrameAccumulator:
 
 def timeseries_to_frames(ts: TimeSeries) -> Iterator[dict]:
     """Frame dicts in the file layout (mm, one body per frame: the chosen subject) from a
-    TimeSeries as :func:`read_kinect_json` returns it; the inverse of the reader for the
-    subject's data (other bodies were not kept by the reader)."""
+    TimeSeries as :func:`read_kinect_json` returns it, one frame a row; the inverse of the
+    reader for the subject's data (other bodies, and the frames that held nothing, were not
+    kept by the reader)."""
     names = ts.info.get("joint_names", list(JOINT_NAMES))
     pos_mm = np.stack([ts[n] for n in names], axis=1) * 1000.0
     has_imu = "imu_acc_mps2" in ts
@@ -171,12 +173,12 @@ def _build(
         if refused:
             msg += f"; {refused} of them could not be told apart and are left empty"
         warnings.append(msg)
-    rows = np.array(sorted(track), dtype=np.int64)
-    ids = np.empty(len(rows), dtype=np.int64)
-    pos = np.empty((len(rows), nj, 3))
-    ori_rows = np.empty((len(rows), nj, 4))
-    conf_rows = np.empty((len(rows), nj), dtype=np.int8)
-    for k, i in enumerate(rows):
+    body_frames = np.array(sorted(track), dtype=np.int64)
+    ids = np.empty(len(body_frames), dtype=np.int64)
+    pos = np.empty((len(body_frames), nj, 3))
+    ori_rows = np.empty((len(body_frames), nj, 4))
+    conf_rows = np.empty((len(body_frames), nj), dtype=np.int8)
+    for k, i in enumerate(body_frames):
         ids[k], pos[k], ori_rows[k], conf_rows[k] = track[i]
     del track
 
@@ -212,19 +214,24 @@ def _build(
     if col.imu_unreadable:
         warnings.append(f"{col.imu_unreadable} frames have an imu entry in an unknown layout")
 
-    data = {name: _spread(n, rows, pos[:, j] / 1000.0) for j, name in enumerate(names)}
+    # the series' rows: the frames with the subject's body or an IMU sample, and the first and
+    # last frames, which bound the record; the other frames carry nothing and are only counted
+    imu_frames = np.fromiter(col.imu, dtype=np.int64, count=len(col.imu))
+    ends = np.array([0, n - 1] if n else [], dtype=np.int64)
+    kept = np.unique(np.concatenate([body_frames, imu_frames, ends]))
+    m, at = len(kept), np.searchsorted(kept, body_frames)
+    data = {name: _spread(m, at, pos[:, j] / 1000.0) for j, name in enumerate(names)}
     units = dict.fromkeys(names, "m")
-    data["joint_confidence"] = _spread(n, rows, conf_rows, fill=-1)
-    data["joint_orientation"] = _spread(n, rows, ori_rows)
-    data["frame_id"] = frame_id
-    data["body_id"] = _spread(n, rows, ids, fill=-1)
+    data["joint_confidence"] = _spread(m, at, conf_rows, fill=-1)
+    data["joint_orientation"] = _spread(m, at, ori_rows)
+    data["frame_id"] = frame_id[kept]
+    data["body_id"] = _spread(m, at, ids, fill=-1)
     units.update(joint_confidence="", joint_orientation="", frame_id="", body_id="")
     if col.imu:
-        acc = np.full((n, 3), np.nan)
-        gyro = np.full((n, 3), np.nan)
-        for i, (a, g) in col.imu.items():
-            acc[i], gyro[i] = a, g
-        data["imu_acc_mps2"], data["imu_gyro_radps"] = acc, gyro
+        samples = np.array(list(col.imu.values()), dtype=float)  # (k, 2, 3): acc, gyro
+        imu_at = np.searchsorted(kept, imu_frames)
+        data["imu_acc_mps2"] = _spread(m, imu_at, samples[:, 0])
+        data["imu_gyro_radps"] = _spread(m, imu_at, samples[:, 1])
         units.update(imu_acc_mps2="m/s^2", imu_gyro_radps="rad/s")
 
     calib = top.get("camera_calibration")
@@ -251,11 +258,11 @@ def _build(
         "recording": extras,
         "warnings": warnings,
     }
-    return TimeSeries(time_s, data, units, [], info)
+    return TimeSeries(time_s[kept], data, units, [], info)
 
 
 def _spread(n: int, rows: np.ndarray, values: np.ndarray, fill: float = np.nan) -> np.ndarray:
-    """``values`` (one per row) at ``rows`` of an ``n``-frame array filled with ``fill``."""
+    """``values`` (one per row) at ``rows`` of an ``n``-row array filled with ``fill``."""
     out = np.full((n, *values.shape[1:]), fill, dtype=values.dtype)
     out[rows] = values
     return out

@@ -9,9 +9,10 @@ The layout is the one the Body Tracking SDK's ``offline_processor`` sample write
 The frames are read one at a time: each frame's text is parsed with ``orjson``, handed to the
 collector (which keeps bodies only for the frames that hold one) and dropped, so the reading
 costs the file's text plus 16 bytes a frame, never a Python object tree of the document; the
-returned arrays are full length (one row a frame, NaN without a body). The frames array is cut
-into one text slice per frame at the nlohmann frame separator in the regular pretty layout,
-and by a scan with the standard library's decoder (values dropped once scanned) in any other.
+returned series has rows only for the frames that hold something (:mod:`pipeline.io.body_frames`).
+The frames array is cut into one text slice per frame at the nlohmann frame separator in the
+regular pretty layout, and by a scan with the standard library's decoder (values dropped once
+scanned) in any other.
 A document that neither cuts is parsed whole, which locates its JSON error; an error in a
 frame is raised once the rest of the document has parsed, so a file that is not JSON says so
 first, whatever its layout.
@@ -263,7 +264,10 @@ def read_kinect_json(
     Returns
     -------
     TimeSeries
-        ``time`` = ``timestamp_usec`` x 1e-6 s (device clock); per joint (n, 3) metres;
+        One row per frame holding the subject's body or an IMU sample, and the first and last
+        frames (``info["frames"]`` counts every frame, ``info["frames_without_body"]`` those
+        without the subject's body). ``time`` = ``timestamp_usec`` x 1e-6 s (device clock);
+        per joint (n, 3) metres, NaN without a body;
         ``joint_confidence`` (n, 32) int8 (-1 no body; 2 = MEDIUM for every joint when the
         file has no confidence, with ``info["confidence_in_file"]`` False);
         ``joint_orientation`` (n, 32, 4) w x y z;

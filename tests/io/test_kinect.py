@@ -119,25 +119,37 @@ def test_gzip_is_deterministic_and_reads_back(tmp_path):
 
 
 def test_round_trip_units_time_and_empty_frames(tmp_path):
+    """Frames without a body or IMU sample are counted, not kept as rows; the first and last
+    frames are kept whatever they hold (they bound the record); an IMU sample keeps its frame."""
     rng = np.random.default_rng(2)
+    empty = (0, 3, 4, 6, 9)
     frames = [
-        frame(i, [] if i in (3, 4) else [body(7, [10.0, -150.0, 2400.0], rng)]) for i in range(10)
+        frame(i, [] if i in empty else [body(7, [10.0, -150.0, 2400.0], rng)]) for i in range(10)
     ]
+    frames[6]["imu"] = {"acc_sample": [-9.8, 0.0, 0.5], "gyro_sample": [0.0, 0.1, 0.0]}
     path = write_kinect_json(tmp_path / "k.json", frames)
     ts = read_kinect_json(path)
-    assert len(ts) == 10
-    np.testing.assert_allclose(ts.time, (T0_US + DT_US * np.arange(10)) * 1e-6)
+    rows = [0, 1, 2, 5, 6, 7, 8, 9]
+    assert len(ts) == 8 and ts["frame_id"].tolist() == rows
+    np.testing.assert_allclose(ts.time, (T0_US + DT_US * np.array(rows)) * 1e-6)
     for j, name in enumerate(JOINT_NAMES):
         expect = np.array(
-            [f["bodies"][0]["joint_positions"][j] if f["bodies"] else [np.nan] * 3 for f in frames]
+            [
+                frames[i]["bodies"][0]["joint_positions"][j]
+                if frames[i]["bodies"]
+                else [np.nan] * 3
+                for i in rows
+            ]
         )
         np.testing.assert_allclose(ts[name], expect / 1000.0)
         assert ts.unit(name) == "m"
-    assert np.isnan(ts["PELVIS"][3]).all() and np.isnan(ts["joint_orientation"][4]).all()
-    assert ts["body_id"].tolist() == [7, 7, 7, -1, -1, 7, 7, 7, 7, 7]
-    assert (ts["joint_confidence"][3] == -1).all()
-    assert ts["joint_orientation"].shape == (10, 32, 4)
-    assert ts.info["frames"] == 10 and ts.info["frames_without_body"] == 2
+    assert np.isnan(ts["PELVIS"][0]).all() and np.isnan(ts["joint_orientation"][4]).all()
+    assert ts["body_id"].tolist() == [-1, 7, 7, 7, -1, 7, 7, -1]
+    assert (ts["joint_confidence"][7] == -1).all()
+    assert ts["joint_orientation"].shape == (8, 32, 4)
+    np.testing.assert_allclose(ts["imu_acc_mps2"][4], [-9.8, 0.0, 0.5])
+    assert np.isnan(ts["imu_acc_mps2"][[0, 1, 2, 3, 5, 6, 7]]).all()
+    assert ts.info["frames"] == 10 and ts.info["frames_without_body"] == 5
     assert ts.info["body_ids"] == [7] and ts.info["chosen_body_id"] == 7
     assert ts.info["frame_id_gaps"] == 0 and ts.info["warnings"] == []
 
@@ -206,14 +218,15 @@ def test_subject_choice_longest_nearest_and_stitching(tmp_path):
             bodies.append(body(2, [2000, -100, 3000]))
         frames.append(frame(i, bodies))
     path = write_kinect_json(tmp_path / "multi.json", frames)
-    expected_ids = [1] * 30 + [-1] + [5] * 29
+    expected_ids = [1] * 30 + [5] * 29  # frame 30, without the subject, is not a row
     longest = read_kinect_json(path)
     assert longest["body_id"].tolist() == expected_ids  # the stitched track, not the bystander
     assert longest.info["followed_body_ids"] == [1, 5]
     nearest = read_kinect_json(path, subject="nearest", expected_position_m=[0.0, -0.1, 2.4])
     assert nearest.info["chosen_body_id"] == 1
     assert nearest["body_id"].tolist() == expected_ids
-    np.testing.assert_allclose(nearest["PELVIS"][45], [0, -0.1, (2500 - 225) / 1000])
+    assert nearest["frame_id"][44] == 45
+    np.testing.assert_allclose(nearest["PELVIS"][44], [0, -0.1, (2500 - 225) / 1000])
     assert nearest.info["body_ids"] == [1, 2, 5]
     assert any("ignored" in w and "2" in w for w in nearest.info["warnings"])
     with pytest.raises(JumplabError, match="expected_position_m"):
@@ -237,7 +250,8 @@ def test_far_new_id_is_not_stitched(tmp_path):
     frames = [frame(i, [body(1, [0, -100, 2500])]) for i in range(20)]
     frames += [frame(i, [body(3, [2500, -100, 4000])]) for i in range(20, 25)]
     ts = read_kinect_json(write_kinect_json(tmp_path / "k.json", frames))
-    assert ts["body_id"].tolist() == [1] * 20 + [-1] * 5
+    assert ts["body_id"].tolist() == [1] * 20 + [-1]  # the last frame bounds the record
+    assert ts.info["frames"] == 25 and ts.info["frames_without_body"] == 5
 
 
 # -- errors ------------------------------------------------------------------------------------
