@@ -89,7 +89,7 @@ def main() -> None:
     table = pd.DataFrame(rows)
     by = table.groupby(["phase", "parameter"])["covers"].agg(["mean", "size"])
     for (phase, parameter), r in by.iterrows():
-        print(f"   coverage {phase} {parameter}: {100 * r['mean']:.0f} % of {r['size']} fits")
+        print(f"   coverage {phase} {parameter}: {100 * r['mean']:.0f} % of {int(r['size'])} fits")
     print(
         f"   coverage overall: {100 * table['covers'].mean():.1f} % of {len(table)} intervals "
         f"({len(subjects)} subjects x {len(seeds)} seeds; nominal 95 %, required >= 90 %)"
