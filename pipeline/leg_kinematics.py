@@ -61,9 +61,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.interpolate import CubicSpline
-from scipy.optimize import minimize_scalar
 
 from pipeline.constants import GRAVITY_MPS2
 from pipeline.errors import JumplabError
@@ -104,6 +101,8 @@ class _Spline:
     """Cubic spline of the force (N) on sample times; velocity and drop from (t0, vy0, y0)."""
 
     def __init__(self, t: np.ndarray, force: np.ndarray, scale: float, t0: float, vy0: float, y0):
+        from scipy.interpolate import CubicSpline
+
         self.f = CubicSpline(t, force, extrapolate=True)
         self.i1, self.i2 = self.f.antiderivative(1), self.f.antiderivative(2)
         self.scale, self.t0, self.vy0, self.y0 = scale, t0, vy0, y0
@@ -184,6 +183,8 @@ def _touchdown_time(t, force, i1, t_to, scale, n_spline, partial_N: float) -> fl
     grid = np.linspace(lo, hi, 81 if partial else 41)
     best = int(np.argmin([misfit(g) for g in grid]))
     a, b = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
+    from scipy.optimize import minimize_scalar
+
     return float(minimize_scalar(misfit, bounds=(a, b), method="bounded").x)
 
 
@@ -400,6 +401,8 @@ def _lowest(seg: _Spline, t_last: float, last_force, ecc_t) -> tuple[float, floa
     start = [float(seg.y(t_last)), float(seg.vy(t_last))]
     if start[1] >= 0:
         return float(t_last), start[0]
+    from scipy.integrate import solve_ivp
+
     sol = solve_ivp(rhs, (t_last, t_last + 0.1), start, events=turning, rtol=1e-10, atol=1e-12)
     if sol.t_events[0].size:
         return float(sol.t_events[0][0]), float(sol.y_events[0][0][0])
