@@ -1,6 +1,7 @@
 """Coverage of the stiffness intervals: how often the 95 % bootstrap intervals hold the truth.
 
-For the four Table-1 subjects and seeds ``SEEDS`` (20 subject × seed fits), a vertical session
+For the four Table-1 subjects and seeds ``SEEDS`` (40 subject × seed fits; seeds 5–9 were held out
+when the knee angle's fit was chosen, docs/validation.md "Leg stiffness"), a vertical session
 of ``N_JUMPS`` jumps is generated, written and run through the session chain up to the landings
 stage; :func:`pipeline.stiffness.fit_stiffness` (bootstrap over jumps, each resample redoing
 the whole fit, ``N_BOOT`` resamples) gives k1, k2 per phase with their intervals, compared with
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import pandas as pd
 
-SEEDS = (0, 1, 2, 3, 4)
+SEEDS = tuple(range(10))
 SUBJECTS = (1, 2, 3, 4)
 N_JUMPS = 20
 N_BOOT = 200
@@ -90,6 +91,15 @@ def main() -> None:
     by = table.groupby(["phase", "parameter"])["covers"].agg(["mean", "size"])
     for (phase, parameter), r in by.iterrows():
         print(f"   coverage {phase} {parameter}: {100 * r['mean']:.0f} % of {int(r['size'])} fits")
+    for label, group in (
+        ("seeds 0-4", table["seed"] < 5),
+        ("seeds 5-9, held out", table["seed"] >= 5),
+    ):
+        if group.any():
+            part = table[group]
+            print(
+                f"   coverage, {label}: {100 * part['covers'].mean():.1f} % of {len(part)} intervals"
+            )
     print(
         f"   coverage overall: {100 * table['covers'].mean():.1f} % of {len(table)} intervals "
         f"({len(subjects)} subjects x {len(seeds)} seeds; nominal 95 %, required >= 90 %)"
