@@ -50,12 +50,25 @@ TORQUE_CAPTION = (
 
 
 @dataclass(frozen=True)
+class SessionDigest:
+    """What the study report shows of a session (its summary counts and data-quality row),
+    so that the study report need not read the session's large stored results."""
+
+    quality: dict[str, str]
+    jumps: int
+    landings: int
+    rejected_reasons: tuple[str, ...]  # why each flight was not counted as a jump
+
+
+@dataclass(frozen=True)
 class SessionReportResult:
-    """File names (in this stage's folder) of the PDF and of the QC sheets, and the figures."""
+    """File names (in this stage's folder) of the PDF and of the QC sheets, the figures, and
+    the session's digest for the study report."""
 
     pdf: str
     sheets: tuple[str, ...]
     figures: tuple[Figure, ...] = ()
+    digest: SessionDigest | None = None
 
 
 RESULT = SessionReportResult
@@ -172,4 +185,34 @@ def run(inputs: dict, params: dict, out: Path) -> SessionReportResult:
         quality=quality,
         sections=sections,
     )
-    return SessionReportResult(pdf.name, tuple(p.name for p in sheets), tuple(figures))
+    return SessionReportResult(
+        pdf.name, tuple(p.name for p in sheets), tuple(figures), digest(inputs)
+    )
+
+
+def digest(inputs: dict) -> SessionDigest:
+    """The session's :class:`SessionDigest` from this stage's inputs."""
+    quality: dict[str, str] = {}
+    sync = inputs.get("sync")
+    if sync is not None:
+        c = sync.clock
+        quality["sync offset"] = f"{c.offset_s:.3f} s (confidence {c.confidence:.2f}, {c.method})"
+    if "align" in inputs:
+        f = inputs["align"].frame
+        quality["frame"] = (
+            f"{f.method}; standing tilt {f.tilt_residual_deg:.2f}° (posture, not a frame error)"
+        )
+    com = inputs.get("com")
+    if com is not None and com.series.info.get("quality"):
+        q = com.series.info["quality"]
+        quality["missing frames"] = f"{100 * q.get('missing_share', 0):.1f} %"
+    landings = inputs.get("landings")
+    if landings is not None:
+        quality["landings"] = str(len(landings.landings.table))
+    events = inputs.get("events")
+    return SessionDigest(
+        quality=quality,
+        jumps=len(events.jumps) if events is not None else 0,
+        landings=len(landings.landings.table) if landings is not None else 0,
+        rejected_reasons=tuple(r.reason for r in events.rejected) if events is not None else (),
+    )

@@ -123,14 +123,10 @@ def summary_section(inputs: dict):
 
     rows: list[tuple[str, str]] = []
     units = inputs["sessions"]
-    jumps = sum(len(u.result("events").jumps) for u in units if u.result("events"))
-    landings = sum(len(u.result("landings").landings.table) for u in units if u.result("landings"))
-    reasons = Counter(
-        r.reason.split(" (")[0]
-        for u in units
-        if u.result("events")
-        for r in u.result("events").rejected
-    )
+    digests = _digests(units)
+    jumps = sum(d.jumps for d in digests)
+    landings = sum(d.landings for d in digests)
+    reasons = Counter(r.split(" (")[0] for d in digests for r in d.rejected_reasons)
     rows.append(("sessions processed", str(len(units))))
     rows.append(("jumps found / landings", f"{jumps} / {landings}"))
     rows.append(
@@ -214,26 +210,18 @@ def summary_section(inputs: dict):
 
 
 def _session_quality(u) -> dict[str, str]:
-    """One session's row of the study's data-quality page."""
-    row: dict[str, str] = {}
-    sync = u.result("sync")
-    if sync is not None:
-        c = sync.clock
-        row["sync offset"] = f"{c.offset_s:.3f} s (confidence {c.confidence:.2f}, {c.method})"
-    align = u.result("align")
-    if align is not None:
-        f = align.frame
-        row["frame"] = (
-            f"{f.method}; standing tilt {f.tilt_residual_deg:.2f}° (posture, not a frame error)"
-        )
-    com = u.result("com")
-    if com is not None and com.series.info.get("quality"):
-        q = com.series.info["quality"]
-        row["missing frames"] = f"{100 * q.get('missing_share', 0):.1f} %"
-    landings = u.result("landings")
-    if landings is not None:
-        row["landings"] = str(len(landings.landings.table))
+    """One session's row of the study's data-quality page: its session report's digest and
+    the stages that were skipped or failed."""
+    report = u.result("report_session")
+    row = dict(report.digest.quality) if report is not None and report.digest else {}
     for o in u.outcomes:
         if o.status in ("skipped", "failed"):
             row[f"{o.stage} {o.status}"] = o.reason
     return row
+
+
+def _digests(units) -> list:
+    """The :class:`~pipeline.stages.s08_report_session.SessionDigest` of every session whose
+    report was made."""
+    reports = [u.result("report_session") for u in units]
+    return [r.digest for r in reports if r is not None and r.digest is not None]
