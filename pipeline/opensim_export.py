@@ -381,8 +381,14 @@ def export_opensim(trial: Trial, out_dir: str | Path) -> dict[str, Path]:
 
 def run_opensim(files: dict[str, Path]) -> dict[str, Path]:
     """Run OpenSim's inverse kinematics, then inverse dynamics, on the exported setups (needs
-    the ``opensim`` package, extra ``[opensim]``); the result files by name."""
+    the ``opensim`` package, extra ``[opensim]``); the result files by name.
+
+    OpenSim writes its results where it runs, so it runs in a temporary folder beside them on a
+    copy of the exported files; what it wrote replaces the previous results only when both
+    tools succeeded (a failed run leaves the folder as it was)."""
     import os
+    import shutil
+    import tempfile
 
     try:
         import opensim
@@ -391,19 +397,30 @@ def run_opensim(files: dict[str, Path]) -> dict[str, Path]:
             "--run needs the opensim package: pip install 'jumplab[opensim]'"
         ) from None
     folder = files["ik_setup"].parent
+    stem = files["model"].stem
+    results = {"ik": f"{stem}_ik.mot", "id": f"{stem}_id.sto"}
     here = Path.cwd()
     opensim.Logger.removeFileSink()  # no opensim.log beside the results
     opensim.Logger.setLevelString("error")
-    os.chdir(folder)  # the setups name their files relative to the folder
+    work = Path(tempfile.mkdtemp(prefix=".opensim-", dir=folder))
     try:
-        if not opensim.InverseKinematicsTool(files["ik_setup"].name).run():
-            raise JumplabError("OpenSim's inverse kinematics failed", path=files["ik_setup"])
-        if not opensim.InverseDynamicsTool(files["id_setup"].name).run():
-            raise JumplabError("OpenSim's inverse dynamics failed", path=files["id_setup"])
+        for path in files.values():
+            shutil.copy2(path, work / path.name)
+        os.chdir(work)  # the setups name their files relative to their folder
+        try:
+            if not opensim.InverseKinematicsTool(files["ik_setup"].name).run():
+                raise JumplabError("OpenSim's inverse kinematics failed", path=files["ik_setup"])
+            if not opensim.InverseDynamicsTool(files["id_setup"].name).run():
+                raise JumplabError("OpenSim's inverse dynamics failed", path=files["id_setup"])
+        finally:
+            os.chdir(here)
+        copied = {path.name for path in files.values()}
+        for made in sorted(work.iterdir()):  # the results, and what else OpenSim wrote
+            if made.name not in copied:
+                os.replace(made, folder / made.name)
     finally:
-        os.chdir(here)
-    stem = files["model"].stem
-    return {"ik": folder / f"{stem}_ik.mot", "id": folder / f"{stem}_id.sto"}
+        shutil.rmtree(work, ignore_errors=True)
+    return {key: folder / name for key, name in results.items()}
 
 
 def read_storage(path: str | Path) -> dict[str, np.ndarray]:

@@ -166,6 +166,34 @@ def test_opensim_on_kinect_noise_differs_only_by_its_rigid_links(processed, tmp_
 
 
 @pytest.mark.slow
+def test_a_failed_opensim_run_leaves_the_previous_results(processed, tmp_path):
+    """OpenSim runs on a copy in a temporary folder: when a tool fails, the results of the
+    last good run stay as they were and nothing is left behind."""
+    from pipeline.opensim_export import run_opensim
+
+    out = tmp_path / "osim"
+    _opensim_id(processed, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    stem = next(out.glob("*_id.sto")).name.removesuffix("_id.sto")
+    files = {
+        "trc": out / f"{stem}.trc",
+        "grf": out / f"{stem}_grf.mot",
+        "external_loads": out / f"{stem}_external_loads.xml",
+        "model": out / f"{stem}.osim",
+        "ik_setup": out / f"{stem}_ik_setup.xml",
+        "id_setup": out / f"{stem}_id_setup.xml",
+    }
+    files["id_setup"].write_text("<OpenSimDocument><broken", "utf-8")  # IK runs, ID fails
+    before[files["id_setup"].name] = files["id_setup"].read_bytes()
+    with pytest.raises(Exception):  # noqa: B017 - OpenSim's own error type
+        run_opensim(files)
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(after) == set(before)  # no temporary folder left
+    assert after[f"{stem}_id.sto"] == before[f"{stem}_id.sto"]
+    assert after[f"{stem}_ik.mot"] == before[f"{stem}_ik.mot"]
+
+
+@pytest.mark.slow
 def test_run_without_opensim_is_a_clear_error(processed, tmp_path, monkeypatch):
     import sys
 
