@@ -408,10 +408,11 @@ def run_opensim(files: dict[str, Path]) -> dict[str, Path]:
             shutil.copy2(path, work / path.name)
         os.chdir(work)  # the setups name their files relative to their folder
         try:
-            if not opensim.InverseKinematicsTool(files["ik_setup"].name).run():
-                raise JumplabError("OpenSim's inverse kinematics failed", path=files["ik_setup"])
-            if not opensim.InverseDynamicsTool(files["id_setup"].name).run():
-                raise JumplabError("OpenSim's inverse dynamics failed", path=files["id_setup"])
+            for tool, setup, what in (
+                (opensim.InverseKinematicsTool, files["ik_setup"], "inverse kinematics"),
+                (opensim.InverseDynamicsTool, files["id_setup"], "inverse dynamics"),
+            ):
+                _run_tool(tool, setup, what)
         finally:
             os.chdir(here)
         copied = {path.name for path in files.values()}
@@ -421,6 +422,18 @@ def run_opensim(files: dict[str, Path]) -> dict[str, Path]:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return {key: folder / name for key, name in results.items()}
+
+
+def _run_tool(tool, setup: Path, what: str) -> None:
+    """Run one OpenSim tool from its setup file (in the working folder); its failure, or an
+    error OpenSim raises, as a :class:`JumplabError` naming the setup."""
+    try:
+        ok = tool(setup.name).run()
+    except Exception as err:  # OpenSim's errors come as RuntimeError with its message
+        first = str(err).strip().splitlines()[0][:200] if str(err).strip() else type(err).__name__
+        raise JumplabError(f"OpenSim's {what} failed ({first})", path=setup) from None
+    if not ok:
+        raise JumplabError(f"OpenSim's {what} failed", path=setup)
 
 
 def read_storage(path: str | Path) -> dict[str, np.ndarray]:

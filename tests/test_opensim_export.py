@@ -169,6 +169,7 @@ def test_opensim_on_kinect_noise_differs_only_by_its_rigid_links(processed, tmp_
 def test_a_failed_opensim_run_leaves_the_previous_results(processed, tmp_path):
     """OpenSim runs on a copy in a temporary folder: when a tool fails, the results of the
     last good run stay as they were and nothing is left behind."""
+    from pipeline.errors import JumplabError
     from pipeline.opensim_export import run_opensim
 
     out = tmp_path / "osim"
@@ -185,8 +186,9 @@ def test_a_failed_opensim_run_leaves_the_previous_results(processed, tmp_path):
     }
     files["id_setup"].write_text("<OpenSimDocument><broken", "utf-8")  # IK runs, ID fails
     before[files["id_setup"].name] = files["id_setup"].read_bytes()
-    with pytest.raises(Exception):  # noqa: B017 - OpenSim's own error type
+    with pytest.raises(JumplabError, match="inverse dynamics failed") as caught:
         run_opensim(files)
+    assert caught.value.path == files["id_setup"]
     after = {p.name: p.read_bytes() for p in out.iterdir()}
     assert set(after) == set(before)  # no temporary folder left
     assert after[f"{stem}_id.sto"] == before[f"{stem}_id.sto"]
