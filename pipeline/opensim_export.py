@@ -106,31 +106,25 @@ def session_trial(
     session_results`): the torque stage's inputs over the whole record (module docstring).
     ``params``: the torque stage's (:func:`torque_parameters`; None = its defaults) for the
     cut-off and the horizontal force; ``cutoff_hz`` overrides the cut-off (Hz)."""
-    from pipeline.com import unfiltered_model_joints
     from pipeline.filters import lowpass
     from pipeline.io.moticon import insole_outline_m
     from pipeline.landings import bridge_insole_gaps, quiet_standing_weight_N
     from pipeline.stages import defaults
-    from pipeline.timeseries import TimeSeries
     from pipeline.torque_session import (
         GRID_RATE_HZ,
         PAD_S,
         force_scale,
         inputs_on_grid,
         landing_curve,
+        session_inputs,
     )
 
     params = defaults("torque") if params is None else params
     cutoff_hz = float(params["cutoff_hz"] if cutoff_hz is None else cutoff_hz)
     session, body = results["ingest"].session, results["com"].body
-    mass_kg = session.subject.mass_kg
-    raw = unfiltered_model_joints(
-        results["align"].kinect_lab, body, results["com"].series.info["com_parameters"]
-    )
-    names = [n for n in JOINT_NAMES if n in raw.joints]
-    joints = TimeSeries(raw.time, {n: raw.joints[n] for n in names})
-    insoles = results["sync"].insoles
-    size = session.subject.insole_size or session.insoles.info.get("insole_size")
+    model, insoles, size, mass_kg = session_inputs(results)
+    names = [n for n in JOINT_NAMES if n in model.channels]
+    joints = model.select(names)
     bridged = bridge_insole_gaps(
         insoles.select([f"{s}_{c}" for s in SIDES for c in ("force_N", "cop")])
     )
@@ -146,7 +140,7 @@ def session_trial(
     curve = landing_curve(
         inputs,
         body,
-        mass_kg=session.subject.mass_kg,
+        mass_kg=mass_kg,
         cutoff_hz=cutoff_hz,
         horizontal_force=params["horizontal_force"],
     )

@@ -129,6 +129,21 @@ class LandingInputs:
     horizontal_N: dict[str, np.ndarray] | None = None  # per side, when measured (not estimated)
 
 
+def session_inputs(results: Mapping) -> tuple[TimeSeries, TimeSeries, int, float]:
+    """The torque inputs of a session from its stage results (``ingest``, ``align``, ``com``,
+    ``sync``): the body model's joints on the Kinect grid, gaps bridged, not filtered (m); the
+    synced insoles; the insole size (subject.json, else the export's header); the mass (kg)."""
+    from pipeline.com import model_joints, unfiltered_model_joints
+
+    session, com = results["ingest"].session, results["com"]
+    raw = unfiltered_model_joints(
+        results["align"].kinect_lab, com.body, com.series.info["com_parameters"]
+    )
+    joints = TimeSeries(raw.time, {name: raw.joints[name] for name in model_joints(com.body)})
+    size = session.subject.insole_size or session.insoles.info.get("insole_size")
+    return joints, results["sync"].insoles, size, session.subject.mass_kg
+
+
 def landing_inputs(
     joints: TimeSeries,
     insoles: TimeSeries,

@@ -60,24 +60,17 @@ RESULT = TorqueResult
 
 
 def run(inputs: dict, params: dict, out: Path) -> TorqueResult:
-    from pipeline.com import model_joints, unfiltered_model_joints
     from pipeline.io.atomic import write_csv
-    from pipeline.timeseries import TimeSeries
     from pipeline.torque_figure import landing_moments_figure
     from pipeline.torque_peaks import sensitivity_table, torques_table
-    from pipeline.torque_session import landing_curve, landing_inputs
+    from pipeline.torque_session import landing_curve, landing_inputs, session_inputs
 
-    session, landings = inputs["ingest"].session, inputs["landings"].landings
+    landings = inputs["landings"].landings
     if not len(landings.table):
         raise StageSkipped("no landings in this session")
-    com, body = inputs["com"].series, inputs["com"].body
-    raw = unfiltered_model_joints(inputs["align"].kinect_lab, body, com.info["com_parameters"])
-    joints = TimeSeries(raw.time, {name: raw.joints[name] for name in model_joints(body)})
-    size = session.subject.insole_size or session.insoles.info.get("insole_size")
-    mass = session.subject.mass_kg
-    prepared = landing_inputs(
-        joints, inputs["sync"].insoles, landings, insole_size=size, mass_kg=mass
-    )
+    body = inputs["com"].body
+    joints, insoles, size, mass = session_inputs(inputs)
+    prepared = landing_inputs(joints, insoles, landings, insole_size=size, mass_kg=mass)
     cutoff = params["cutoff_hz"]
     how = params["horizontal_force"]
     curves = [
