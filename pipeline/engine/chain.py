@@ -97,31 +97,29 @@ def run_stage(
     With ``cached_only`` the stage is never run: a missing or stale result is a
     :class:`JumplabError` (``--only`` of a later stage needs this one up to date).
     """
-    found = look_up(
-        stage, unit_dir, unit, params, upstream_keys, force=force, cached_only=cached_only
-    )
-    return found or _execute(stage, unit_dir, unit, inputs, params, upstream_keys)
+    key = cache.stage_key(stage.name, params, upstream_keys)
+    found = look_up(stage, unit_dir, unit, key, force=force, cached_only=cached_only)
+    return found or _execute(stage, unit_dir, unit, inputs, params, upstream_keys, key)
 
 
 def look_up(
     stage: Stage,
     unit_dir: Path,
     unit: str,
-    params: Mapping[str, Any],
-    upstream_keys: Mapping[str, str],
+    key: str,
     *,
     force: bool = False,
     cached_only: bool = False,
 ) -> StageOutcome | None:
-    """The stage's cached outcome when its folder holds a result of its key (and not
-    ``force``), else None (it must run); see :func:`run_stage` for ``cached_only``."""
+    """The stage's cached outcome when its folder holds a result of ``key`` (its
+    :func:`~pipeline.engine.cache.stage_key`; and not ``force``), else None (it must run); see
+    :func:`run_stage` for ``cached_only``."""
     folder = unit_dir / stage.folder
     try:
         unit_dir.mkdir(parents=True, exist_ok=True)
         store.recover(folder)
     except OSError as err:
         raise write_error(err, folder) from None
-    key = cache.stage_key(stage.name, params, upstream_keys)
     if (not force or cached_only) and _is_stored(folder, key):
         return StageOutcome(stage.name, unit, "cached", key=key, folder=folder)
     if cached_only:
@@ -145,10 +143,11 @@ def _execute(
     inputs: Mapping[str, Any],
     params: Mapping[str, Any],
     upstream_keys: Mapping[str, str],
+    key: str,
 ) -> StageOutcome:
-    """Run the stage into a temporary folder and swap it in (after :func:`look_up`)."""
+    """Run the stage into a temporary folder and swap it in (after :func:`look_up`, with the
+    same ``key``: computed once, in the process that looks the stage up)."""
     folder = unit_dir / stage.folder
-    key = cache.stage_key(stage.name, params, upstream_keys)
     try:
         tmp = store.new_temporary(folder)
     except OSError as err:
@@ -267,7 +266,8 @@ def run_chain(
             return run_stage(
                 stage, unit_dir, unit, {}, params[stage.name], up_keys, cached_only=True
             )
-        found = _guarded(look_up, stage, unit_dir, unit, params[stage.name], up_keys, force=force)
+        key = cache.stage_key(stage.name, params[stage.name], up_keys)
+        found = _guarded(look_up, stage, unit_dir, unit, key, force=force)
         if found is not None:
             return found
         inputs = _Inputs(
@@ -279,7 +279,7 @@ def run_chain(
             {n: outcomes[n] for n in upstream},
         )
         return executor.submit(
-            _guarded, _execute, stage, unit_dir, unit, inputs, params[stage.name], up_keys
+            _guarded, _execute, stage, unit_dir, unit, inputs, params[stage.name], up_keys, key
         )
 
     def finish(outcome: StageOutcome) -> None:

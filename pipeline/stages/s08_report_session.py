@@ -54,9 +54,9 @@ class SessionDigest:
     """What the study report shows of a session (its summary counts and data-quality row),
     so that the study report need not read the session's large stored results."""
 
-    quality: dict[str, str]
+    quality: dict[str, str]  # sync, lab frame, missing frames
     jumps: int
-    landings: int
+    landings: int | None  # None: the landings stage gave no result
     rejected_reasons: tuple[str, ...]  # why each flight was not counted as a jump
 
 
@@ -207,12 +207,10 @@ def digest(inputs: dict) -> SessionDigest:
         q = com.series.info["quality"]
         quality["missing frames"] = f"{100 * q.get('missing_share', 0):.1f} %"
     landings = inputs.get("landings")
-    if landings is not None:
-        quality["landings"] = str(len(landings.landings.table))
     events = inputs.get("events")
     return SessionDigest(
         quality=quality,
         jumps=len(events.jumps) if events is not None else 0,
-        landings=len(landings.landings.table) if landings is not None else 0,
+        landings=len(landings.landings.table) if landings is not None else None,
         rejected_reasons=tuple(r.reason for r in events.rejected) if events is not None else (),
     )

@@ -125,7 +125,7 @@ def summary_section(inputs: dict):
     units = inputs["sessions"]
     digests = _digests(units)
     jumps = sum(d.jumps for d in digests)
-    landings = sum(d.landings for d in digests)
+    landings = sum(d.landings or 0 for d in digests)
     reasons = Counter(r.split(" (")[0] for d in digests for r in d.rejected_reasons)
     rows.append(("sessions processed", str(len(units))))
     rows.append(("jumps found / landings", f"{jumps} / {landings}"))
@@ -213,7 +213,10 @@ def _session_quality(u) -> dict[str, str]:
     """One session's row of the study's data-quality page: its session report's digest and
     the stages that were skipped or failed."""
     report = u.result("report_session")
-    row = dict(report.digest.quality) if report is not None and report.digest else {}
+    digest = report.digest if report is not None else None
+    row = dict(digest.quality) if digest is not None else {}
+    if digest is not None and digest.landings is not None:
+        row["landings"] = str(digest.landings)
     for o in u.outcomes:
         if o.status in ("skipped", "failed"):
             row[f"{o.stage} {o.status}"] = o.reason
