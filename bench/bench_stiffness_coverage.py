@@ -1,16 +1,18 @@
 """Coverage of the stiffness intervals: how often the 95 % bootstrap intervals hold the truth.
 
-For the four Table-1 subjects and seeds ``SEEDS`` (40 subject × seed fits; seeds 5–9 were held out
-when the knee angle's fit was chosen, docs/validation.md "Leg stiffness"), a vertical session
-of ``N_JUMPS`` jumps is generated, written and run through the session chain up to the landings
-stage; :func:`pipeline.stiffness.fit_stiffness` (bootstrap over jumps, each resample redoing
-the whole fit, ``N_BOOT`` resamples) gives k1, k2 per phase with their intervals, compared with
-the generator's truth (``VirtualSubject.k1_ecc_N_per_m`` etc.). Printed: per subject × seed ×
-phase whether each interval covers, and the coverage per phase and parameter and overall
+For the four Table-1 subjects and seeds ``SEEDS`` (60 subject × seed fits; the knee angle's fit
+was chosen on seeds 0–4; seeds 5–9 were held out then, and seeds 12–16 were generated after
+everything here was fixed; seeds 10–11 served a diagnosis, docs/validation.md "Leg
+stiffness"), a vertical session of ``N_JUMPS`` jumps is generated, written and run through the
+session chain up to the landings stage; :func:`pipeline.stiffness.fit_stiffness` (bootstrap
+over jumps, each resample redoing the whole fit, ``N_BOOT`` resamples) gives k1, k2 per phase
+with their intervals, compared with the generator's truth (``VirtualSubject.k1_ecc_N_per_m``
+etc.). Printed: per subject × seed × phase whether each interval covers, and the coverage per
+phase and parameter, per group of seeds and overall
 (issue 16 asks at least 90 % for the nominal 95 %). The unit is the subject × seed fit.
 
-``JUMPLAB_BENCH_SMALL=1`` runs one subject and seed (a smoke run). About 2 min per fit on one
-free core.
+``JUMPLAB_BENCH_SMALL=1`` runs one subject and seed (a smoke run). About 20 s per fit on one
+free core (the session's generation and chain; the 200 resamples take about 8 s).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 
 import pandas as pd
 
-SEEDS = tuple(range(10))
+SEEDS = (*range(10), *range(12, 17))
 SUBJECTS = (1, 2, 3, 4)
 N_JUMPS = 20
 N_BOOT = 200
@@ -92,8 +94,9 @@ def main() -> None:
     for (phase, parameter), r in by.iterrows():
         print(f"   coverage {phase} {parameter}: {100 * r['mean']:.0f} % of {int(r['size'])} fits")
     for label, group in (
-        ("seeds 0-4", table["seed"] < 5),
-        ("seeds 5-9, held out", table["seed"] >= 5),
+        ("seeds 0-4 (development)", table["seed"] < 5),
+        ("seeds 5-9 (held out)", table["seed"].between(5, 9)),
+        ("seeds 12-16 (fresh)", table["seed"] >= 12),
     ):
         if group.any():
             part = table[group]
