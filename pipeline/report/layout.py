@@ -19,6 +19,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from matplotlib.artist import Artist
+from matplotlib.lines import Line2D
+from matplotlib.transforms import Affine2D, Bbox
 
 A4_PORTRAIT_IN = (8.27, 11.69)
 LEFT_IN, RIGHT_IN = 0.7, 0.7
@@ -122,9 +125,7 @@ def figure(image: np.ndarray, caption: str, *, max_height_in: float = MAX_FIGURE
     def draw(fig, top_in):
         W, H = A4_PORTRAIT_IN
         left = LEFT_IN + (TEXT_WIDTH_IN - w_in) / 2
-        ax = fig.add_axes((left / W, 1 - (top_in + h_in) / H, w_in / W, h_in / H))
-        ax.imshow(image, interpolation="none")
-        ax.set_axis_off()
+        fig.add_artist(Picture(image, (left / W, 1 - (top_in + h_in) / H, w_in / W, h_in / H)))
         _text(fig, LEFT_IN, top_in + h_in + 0.06, "\n".join(lines), CAPTION_PT)
 
     extra_in = 0.06 + len(lines) * _line_in(CAPTION_PT) + 2 * GAP_IN
@@ -138,6 +139,29 @@ def figure(image: np.ndarray, caption: str, *, max_height_in: float = MAX_FIGURE
         return smaller
 
     return Block(h_in + extra_in, draw, shrink=shrink)
+
+
+class Picture(Artist):
+    """An RGB image (uint8, rows top to bottom) filling ``rect`` (left, bottom, width, height;
+    figure fraction), its pixels embedded as they are: what an Axes' ``imshow(image,
+    interpolation="none")`` draws in a PDF (the same bytes), without making the Axes, which
+    cost more than drawing the image. For renderers that take an image transform (PDF)."""
+
+    def __init__(self, image: np.ndarray, rect: tuple[float, float, float, float]) -> None:
+        super().__init__()
+        self.image, self.rect = image, rect
+
+    def draw(self, renderer) -> None:
+        left, bottom, width, height = self.rect
+        corners = [(left, bottom), (left + width, bottom + height)]
+        (x0, y0), (x1, y1) = self.get_transform().transform(corners)
+        gc = renderer.new_gc()
+        gc.set_clip_rectangle(Bbox.from_extents(x0, y0, x1, y1))  # as an Axes clips its image
+        gc.set_alpha(1.0)
+        # draw_image takes row 0 as the bottom one: the transform turns the image upright
+        flip = Affine2D.from_values(x1 - x0, 0, 0, y0 - y1, 0, y1 - y0)
+        renderer.draw_image(gc, x0, y0, self.image, flip)
+        gc.restore()
 
 
 @dataclass
@@ -183,8 +207,6 @@ def table(spec: TableSpec, *, continued: bool = False) -> Block:
     body_rows = max(spec.n_rows, 1)
 
     def draw(fig, top_in):
-        from matplotlib.lines import Line2D
-
         W, H = A4_PORTRAIT_IN
         _text(fig, LEFT_IN, top_in, title, 10.5, weight="bold")
         if cap_lines:
