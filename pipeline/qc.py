@@ -241,8 +241,12 @@ def com_trace(
 
 def _draw_trace(ax, trace: ComTrace, offsets_s: Sequence[float]) -> None:
     """The CoM check strip: both height changes (cm) against time, the panels' times marked."""
-    for t in offsets_s:
-        ax.axvline(t, color="0.85", lw=0.8, zorder=0)
+    from matplotlib.collections import LineCollection
+
+    marks = [[(t, 0.0), (t, 1.0)] for t in offsets_s]  # full height (axes fraction)
+    lines = LineCollection(marks, colors="0.85", linewidths=0.8, zorder=0)
+    lines.set_transform(ax.get_xaxis_transform())
+    ax.add_collection(lines, autolim=False)  # one artist, the pixels of an axvline per time
     ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
     ax.plot(
         trace.kinect_t_s, 100 * trace.kinect_dy_m, color="goldenrod", lw=2.0, label="Kinect CoM"
@@ -273,7 +277,7 @@ def _draw_panels(ax, frames: _Frames, offsets_s: Sequence[float], cols: int) -> 
     """Every panel of a contact sheet in the one axes ``ax``: panel i is frame i shifted onto a
     grid of ``cols`` columns (each the size of :meth:`_Frames.limits`), with its time and
     frame; ticks (real lab coordinates, m) only along the bottom-left panel."""
-    from matplotlib.collections import LineCollection
+    from matplotlib.collections import LineCollection, PatchCollection
     from matplotlib.patches import Rectangle
     from matplotlib.ticker import MaxNLocator
 
@@ -286,7 +290,7 @@ def _draw_panels(ax, frames: _Frames, offsets_s: Sequence[float], cols: int) -> 
         "tab:blue" if "LEFT" in a + b else "tab:red" if "RIGHT" in a + b else "0.3"
         for a, b in frames.bones
     ]
-    segs, colors, joints, com, cop, grf = [], [], [], [], [], []
+    segs, colors, joints, com, cop, grf, boxes = [], [], [], [], [], [], []
     for i in range(n):
         r, c = divmod(i, cols)
         x0, y0 = c * (w + gap), (rows - 1 - r) * (h + gap)
@@ -304,8 +308,12 @@ def _draw_panels(ax, frames: _Frames, offsets_s: Sequence[float], cols: int) -> 
             cop.append(base)
             tip = base + GRF_ARROW_M_PER_N * np.array([frames.force_x[i], frames.force[i]])
             grf.append(np.array([base, tip]))
-        ax.add_patch(Rectangle((x0, y0), w, h, fill=False, lw=0.6, ec="0.75"))
+        boxes.append(Rectangle((x0, y0), w, h))
         ax.text(x0 + 0.03 * w, y0 + 0.97 * h, f"{offsets_s[i]:+.2f} s", va="top", fontsize=9)
+    outlines = PatchCollection(
+        boxes, facecolors="none", edgecolors="0.75", linewidths=0.6, joinstyle="miter"
+    )
+    ax.add_collection(outlines, autolim=False)  # one artist, the pixels of a patch per frame
     ax.add_collection(LineCollection(segs, colors=colors, linewidths=2.0))
     pts = np.array(joints).reshape(-1, 2)
     ax.plot(pts[:, 0], pts[:, 1], "o", color="0.15", ms=2.5)
