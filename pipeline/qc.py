@@ -344,6 +344,7 @@ class SheetFigure:
 
     def __init__(self) -> None:
         self._made: dict[tuple[tuple[int, int], int], tuple] = {}
+        self._last = None  # the figure of the sheet last drawn
 
     def empty(self, size_px: tuple[int, int], rows: int) -> tuple:
         """``(figure, axes)``: ``size_px`` (width, height) pixels, ``rows`` axes stacked (the
@@ -358,6 +359,7 @@ class SheetFigure:
             )  # fmt: skip
             self._made[size_px, rows] = fig, [fig.add_subplot(grid[r, 0]) for r in range(rows)]
         fig, axes = self._made[size_px, rows]
+        self._last = fig
         for ax in axes:  # what the previous sheet drew
             for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts]:
                 artist.remove()
@@ -365,6 +367,11 @@ class SheetFigure:
                 ax.get_legend().remove()
             ax.relim()  # the data limits of what is drawn next only, as in a new axes
         return fig, axes
+
+    def pixels(self) -> np.ndarray:
+        """The RGB pixels (a copy) of the sheet last drawn and saved in it, as its PNG holds
+        them (:func:`pipeline.io.atomic.save_figure` drew them on the figure's Agg canvas)."""
+        return np.asarray(self._last.canvas.buffer_rgba())[:, :, :3].copy()
 
 
 def contact_sheet(
@@ -466,8 +473,12 @@ def qc_landings(
     windows: Sequence[TimeSeries] | None = None,
     bones: Sequence[tuple[str, str]] | None = None,
     video: bool,
-) -> list[Path]:
+) -> dict[Path, np.ndarray | None]:
     """Contact sheet ``jump_NN.png`` (and ``jump_NN.mp4`` when ``video``) per landing row.
+
+    Returns every file written, in order, with its pixels: a sheet's RGB array as its PNG
+    holds them (for the session report's thumbnails, which need not read the files back),
+    None for a video.
 
     ``landings`` needs the landings-table columns ``jump``, ``touchdown_s``,
     ``observed_stable`` and ``evidence``, and ``com_grf_rmse_m`` when ``windows`` (the
@@ -480,7 +491,7 @@ def qc_landings(
     from pipeline.figures import STYLE
 
     out_dir = Path(out_dir)
-    written: list[Path] = []
+    written: dict[Path, np.ndarray | None] = {}
     span = (float(SHEET_OFFSETS_S[0]), float(SHEET_OFFSETS_S[-1]))
     figure = SheetFigure()
     with matplotlib.rc_context():  # not what an earlier stage (or a matplotlibrc) left set
@@ -497,7 +508,8 @@ def qc_landings(
             if windows is not None:
                 trace = com_trace(windows[k], com, touchdown, span, row.com_grf_rmse_m)
             sheet = out_dir / f"jump_{int(row.jump):02d}.png"
-            written.append(contact_sheet(sheet, **common, trace=trace, figure=figure))
+            contact_sheet(sheet, **common, trace=trace, figure=figure)
+            written[sheet] = figure.pixels()
             if video:
-                written.append(qc_video(out_dir / f"jump_{int(row.jump):02d}.mp4", **common))
+                written[qc_video(out_dir / f"jump_{int(row.jump):02d}.mp4", **common)] = None
     return written
