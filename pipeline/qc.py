@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.com_check import com_height_change
-from pipeline.io.atomic import FIGURE_DPI, save_figure
+from pipeline.io.atomic import FIGURE_DPI, figure_pixels, save_figure
 from pipeline.timeseries import TimeSeries
 
 SHEET_OFFSETS_S = tuple(np.round(np.linspace(-0.2, 1.5, 8), 6))
@@ -369,9 +369,9 @@ class SheetFigure:
         return fig, axes
 
     def pixels(self) -> np.ndarray:
-        """The RGB pixels (a copy) of the sheet last drawn and saved in it, as its PNG holds
-        them (:func:`pipeline.io.atomic.save_figure` drew them on the figure's Agg canvas)."""
-        return np.asarray(self._last.canvas.buffer_rgba())[:, :, :3].copy()
+        """The RGB pixels of the sheet last drawn and saved in it, as its PNG holds them
+        (:func:`pipeline.io.atomic.save_figure` drew them on the figure's Agg canvas)."""
+        return figure_pixels(self._last)
 
 
 def contact_sheet(
