@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.com_check import com_height_change
-from pipeline.io.atomic import FIGURE_DPI, figure_pixels, save_figure
+from pipeline.io.atomic import FIGURE_DPI, save_figure
 from pipeline.timeseries import TimeSeries
 
 SHEET_OFFSETS_S = tuple(np.round(np.linspace(-0.2, 1.5, 8), 6))
@@ -241,12 +241,8 @@ def com_trace(
 
 def _draw_trace(ax, trace: ComTrace, offsets_s: Sequence[float]) -> None:
     """The CoM check strip: both height changes (cm) against time, the panels' times marked."""
-    from matplotlib.collections import LineCollection
-
-    marks = [[(t, 0.0), (t, 1.0)] for t in offsets_s]  # full height (axes fraction)
-    lines = LineCollection(marks, colors="0.85", linewidths=0.8, zorder=0)
-    lines.set_transform(ax.get_xaxis_transform())
-    ax.add_collection(lines, autolim=False)  # one artist, the pixels of an axvline per time
+    # one artist (a LineCollection), the pixels of an axvline per time
+    ax.vlines(offsets_s, 0, 1, transform=ax.get_xaxis_transform(), colors="0.85", lw=0.8, zorder=0)
     ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
     ax.plot(
         trace.kinect_t_s, 100 * trace.kinect_dy_m, color="goldenrod", lw=2.0, label="Kinect CoM"
@@ -344,7 +340,6 @@ class SheetFigure:
 
     def __init__(self) -> None:
         self._made: dict[tuple[tuple[int, int], int], tuple] = {}
-        self._last = None  # the figure of the sheet last drawn
 
     def empty(self, size_px: tuple[int, int], rows: int) -> tuple:
         """``(figure, axes)``: ``size_px`` (width, height) pixels, ``rows`` axes stacked (the
@@ -359,7 +354,6 @@ class SheetFigure:
             )  # fmt: skip
             self._made[size_px, rows] = fig, [fig.add_subplot(grid[r, 0]) for r in range(rows)]
         fig, axes = self._made[size_px, rows]
-        self._last = fig
         for ax in axes:  # what the previous sheet drew
             for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts]:
                 artist.remove()
@@ -367,11 +361,6 @@ class SheetFigure:
                 ax.get_legend().remove()
             ax.relim()  # the data limits of what is drawn next only, as in a new axes
         return fig, axes
-
-    def pixels(self) -> np.ndarray:
-        """The RGB pixels of the sheet last drawn and saved in it, as its PNG holds them
-        (:func:`pipeline.io.atomic.save_figure` drew them on the figure's Agg canvas)."""
-        return figure_pixels(self._last)
 
 
 def contact_sheet(
@@ -473,12 +462,8 @@ def qc_landings(
     windows: Sequence[TimeSeries] | None = None,
     bones: Sequence[tuple[str, str]] | None = None,
     video: bool,
-) -> dict[Path, np.ndarray | None]:
+) -> list[Path]:
     """Contact sheet ``jump_NN.png`` (and ``jump_NN.mp4`` when ``video``) per landing row.
-
-    Returns every file written, in order, with its pixels: a sheet's RGB array as its PNG
-    holds them (for the session report's thumbnails, which need not read the files back),
-    None for a video.
 
     ``landings`` needs the landings-table columns ``jump``, ``touchdown_s``,
     ``observed_stable`` and ``evidence``, and ``com_grf_rmse_m`` when ``windows`` (the
@@ -491,7 +476,7 @@ def qc_landings(
     from pipeline.figures import STYLE
 
     out_dir = Path(out_dir)
-    written: dict[Path, np.ndarray | None] = {}
+    written: list[Path] = []
     span = (float(SHEET_OFFSETS_S[0]), float(SHEET_OFFSETS_S[-1]))
     figure = SheetFigure()
     with matplotlib.rc_context():  # not what an earlier stage (or a matplotlibrc) left set
@@ -508,8 +493,7 @@ def qc_landings(
             if windows is not None:
                 trace = com_trace(windows[k], com, touchdown, span, row.com_grf_rmse_m)
             sheet = out_dir / f"jump_{int(row.jump):02d}.png"
-            contact_sheet(sheet, **common, trace=trace, figure=figure)
-            written[sheet] = figure.pixels()
+            written.append(contact_sheet(sheet, **common, trace=trace, figure=figure))
             if video:
-                written[qc_video(out_dir / f"jump_{int(row.jump):02d}.mp4", **common)] = None
+                written.append(qc_video(out_dir / f"jump_{int(row.jump):02d}.mp4", **common))
     return written

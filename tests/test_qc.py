@@ -7,7 +7,6 @@ import matplotlib.image as mpimg
 import numpy as np
 import pandas as pd
 import pytest
-from PIL import Image
 
 from pipeline.qc import (
     com_trace,
@@ -183,8 +182,6 @@ def test_qc_landings_writes_one_sheet_per_jump(tmp_path):
     )
     assert [p.name for p in written] == ["jump_01.png", "jump_02.png"]
     assert all(p.stat().st_size > 1000 for p in written)
-    for path, pixels in written.items():  # each sheet's pixels are those of its PNG
-        assert np.array_equal(pixels, np.asarray(Image.open(path)))
 
 
 def test_a_sheet_does_not_depend_on_the_sheets_before_or_on_the_process_style(tmp_path):
@@ -205,8 +202,7 @@ def test_a_sheet_does_not_depend_on_the_sheets_before_or_on_the_process_style(tm
     both = qc_landings(tmp_path / "both", landings=landings, **common)
     with matplotlib.rc_context({"axes.grid": False, "font.size": 14, "lines.linewidth": 3.0}):
         (alone,) = qc_landings(tmp_path / "alone", landings=landings.iloc[1:], **common)
-    first, second = both
-    assert alone.read_bytes() == second.read_bytes() != first.read_bytes()
+    assert alone.read_bytes() == both[1].read_bytes() != both[0].read_bytes()
 
 
 def test_bones_with_missing_joints_are_skipped(tmp_path):

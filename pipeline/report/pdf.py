@@ -129,8 +129,8 @@ def header(column: str) -> list[str]:
 @dataclass(frozen=True)
 class Section:
     """One analysis of a report: its heading, a short text, label/value ``rows``, figures ``(png path or matplotlib
-    Figure, caption)``, tables ``(title, DataFrame, caption)`` and QC thumbnails ``(png path or
-    RGB array, label)`` with one caption for all of them."""
+    Figure, caption)``, tables ``(title, DataFrame, caption)`` and QC thumbnails ``(png path,
+    label)`` with one caption for all of them."""
 
     title: str
     text: str = ""
@@ -143,16 +143,13 @@ class Section:
 
 
 def _image(source: Any) -> np.ndarray:
-    """RGB array (uint8) of a PNG path or a matplotlib Figure (rendered at FIGURE_DPI); an RGB
-    array is its own.
+    """RGB array (uint8) of a PNG path or a matplotlib Figure (rendered at FIGURE_DPI).
 
     Transparency is composited onto white, so the PDF holds one plain image per figure. Bytes,
     not floats: a page of figures costs their pixels once, not a float copy of each.
     """
     from PIL import Image
 
-    if isinstance(source, np.ndarray):
-        return source
     if isinstance(source, str | Path):
         path = Path(source)
         if not path.is_file():

@@ -85,7 +85,7 @@ def run(inputs: dict, params: dict, out: Path) -> SessionReportResult:
     com = inputs["com"].series if "com" in inputs else None
     landings = inputs["landings"].landings if "landings" in inputs else None
     sync = inputs.get("sync")
-    sheets: dict[Path, object] = {}  # file -> its pixels (a sheet) or None (a video)
+    sheets: list[Path] = []
     if params["qc_sheets"] and com is not None and landings is not None and len(landings.table):
         forces = None
         if sync is not None:
@@ -149,7 +149,7 @@ def run(inputs: dict, params: dict, out: Path) -> SessionReportResult:
         sections.append(
             Section(
                 "QC contact sheets",
-                thumbnails=[(sheets[p], f"jump {p.stem.split('_')[-1].lstrip('0')}") for p in pngs],
+                thumbnails=[(p, f"jump {p.stem.split('_')[-1].lstrip('0')}") for p in pngs],
                 thumbnail_caption=f"{SHEET_CAPTION} Full size in qc/ beside this report.",
             )
         )
