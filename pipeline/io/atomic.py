@@ -96,22 +96,16 @@ def save_figure(path: str | Path, fig) -> Path:
         with atomic_open(path, "wb") as fh:
             fig.savefig(fh, format=fmt, metadata=meta, dpi=FIGURE_DPI)
         return path
+    import cv2
+    import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     fig.set_dpi(FIGURE_DPI)
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()
-    return write_bytes(path, png(figure_pixels(fig), FIGURE_DPI))
-
-
-def figure_pixels(fig):
-    """The RGB pixels (uint8 array, rows top to bottom) of ``fig`` as last drawn on its Agg
-    canvas, the alpha channel dropped (every figure is opaque). OpenCV's conversion: a
-    numpy slice copy of every third byte costs more than writing the PNG."""
-    import cv2
-    import numpy as np
-
-    return cv2.cvtColor(np.asarray(fig.canvas.buffer_rgba()), cv2.COLOR_RGBA2RGB)
+    # alpha dropped by OpenCV: numpy's copy of three bytes in four costs more than the PNG
+    rgb = cv2.cvtColor(np.asarray(canvas.buffer_rgba()), cv2.COLOR_RGBA2RGB)
+    return write_bytes(path, png(rgb, FIGURE_DPI))
 
 
 def png(rgb, dpi: float) -> bytes:
