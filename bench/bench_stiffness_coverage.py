@@ -2,13 +2,13 @@
 
 For the four Table-1 subjects and seeds ``SEEDS`` (60 subject × seed fits; the knee angle's fit
 was chosen on seeds 0–4; seeds 5–9 were held out then, and seeds 12–16 were generated after
-everything here was fixed; seeds 10–11 served a diagnosis, docs/validation.md "Leg
-stiffness"), a vertical session of ``N_JUMPS`` jumps is generated, written and run through the
-session chain up to the landings stage; :func:`pipeline.stiffness.fit_stiffness` (bootstrap
-over jumps, each resample redoing the whole fit, ``N_BOOT`` resamples) gives k1, k2 per phase
-with their intervals, compared with the generator's truth (``VirtualSubject.k1_ecc_N_per_m``
-etc.). Printed: per subject × seed × phase whether each interval covers, and the coverage per
-phase and parameter, per group of seeds and overall
+everything here was fixed; seeds 10–11 served a diagnosis, docs/validation.md
+"Leg stiffness"), a vertical session of ``N_JUMPS`` jumps is generated, written and run through
+the session chain up to the landings stage; :func:`pipeline.stiffness.fit_stiffness`
+(bootstrap over jumps, each resample redoing the whole fit, ``N_BOOT`` resamples) gives k1, k2
+per phase with their intervals, compared with the generator's truth
+(``VirtualSubject.k1_ecc_N_per_m`` etc.). Printed: per subject × seed × phase whether each
+interval covers, and the coverage per phase and parameter, per group of seeds and overall
 (issue 16 asks at least 90 % for the nominal 95 %). The unit is the subject × seed fit.
 
 ``JUMPLAB_BENCH_SMALL=1`` runs one subject and seed (a smoke run). About 20 s per fit on one
