@@ -133,7 +133,7 @@ def session_trial(
     if stop - start < 2 * PAD_S + 1.0:
         raise JumplabError("the Kinect and insole records overlap by less than 2 s")
     grid = start + np.arange(int((stop - start) * GRID_RATE_HZ)) / GRID_RATE_HZ
-    gain, offset = force_scale(None, lambda: quiet_standing_weight_N(bridged), mass_kg)
+    gain, offset = force_scale(mass_kg, quiet_standing_weight_N(bridged))
     inputs = inputs_on_grid(
         joints, bridged, grid, insole_outline_m(size)[1], grid, {}, gain, offset
     )

@@ -175,7 +175,12 @@ def landing_inputs(
 
     out = []
     for td, window in zip(landings.table["touchdown_s"], landings.windows, strict=True):
-        gain, offset = force_scale(window.info.get("insole_landing"), session_weight_N, mass_kg)
+        landing = window.info.get("insole_landing")
+        jump = landing.info if landing is not None else {}
+        if jump.get("standing_force_N", 0) > 0:  # the jump's own standing before it
+            gain, offset = force_scale(mass_kg, jump["standing_force_N"], jump["force_offset_N"])
+        else:
+            gain, offset = force_scale(mass_kg, session_weight_N())
         inputs = inputs_on_grid(
             joints, bridged, float(td) + rel, insole_length, rel, dict(window.info), gain, offset
         )
@@ -184,24 +189,19 @@ def landing_inputs(
 
 
 def force_scale(
-    insole_landing: TimeSeries | None, session_weight_N, mass_kg: float
+    mass_kg: float, standing_N: float | None, offset_N: float = 0.0
 ) -> tuple[float, float]:
     """(gain, offset per foot in N) that put the insoles' normal forces on the subject's
-    weight: ``F_scaled = (F - offset) gain`` (module docstring). From the jump's force landing
-    (docs/model.md §14 step 1: ``gain = m g / S``, the unloaded reading split between the
-    feet) when it has one, else ``m g / W`` of the session's quiet standing
-    (``session_weight_N()``, N), else (NaN, 0): the forces as read."""
+    weight: ``F_scaled = (F - offset) gain`` with ``gain = m g / standing_N`` and the unloaded
+    reading ``offset_N`` (N, both feet) split between the feet (module docstring; docs/model.md
+    §14 step 1). ``standing_N``: the insoles' standing force, offset removed (a jump's own
+    standing), or the session's quiet-standing weight with ``offset_N`` 0; without a positive
+    one (NaN, 0): the forces as read."""
     from pipeline.constants import GRAVITY_MPS2
 
-    weight = mass_kg * GRAVITY_MPS2
-    if insole_landing is not None:
-        info = insole_landing.info
-        if info.get("standing_force_N", 0) > 0:
-            return weight / float(info["standing_force_N"]), 0.5 * float(info["force_offset_N"])
-    standing = session_weight_N()
-    if standing is not None and standing > 0:
-        return weight / standing, 0.0
-    return float("nan"), 0.0
+    if standing_N is None or not standing_N > 0:
+        return float("nan"), 0.0
+    return mass_kg * GRAVITY_MPS2 / float(standing_N), 0.5 * float(offset_N)
 
 
 def inputs_on_grid(
