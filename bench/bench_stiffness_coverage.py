@@ -24,7 +24,12 @@ from pathlib import Path
 
 import pandas as pd
 
-SEEDS = (*range(10), *range(12, 17))
+SEED_GROUPS = {
+    "seeds 0-4 (development)": range(0, 5),
+    "seeds 5-9 (held out)": range(5, 10),
+    "seeds 12-16 (fresh)": range(12, 17),
+}
+SEEDS = tuple(seed for group in SEED_GROUPS.values() for seed in group)
 SUBJECTS = (1, 2, 3, 4)
 N_JUMPS = 20
 N_BOOT = 200
@@ -93,13 +98,9 @@ def main() -> None:
     by = table.groupby(["phase", "parameter"])["covers"].agg(["mean", "size"])
     for (phase, parameter), r in by.iterrows():
         print(f"   coverage {phase} {parameter}: {100 * r['mean']:.0f} % of {int(r['size'])} fits")
-    for label, group in (
-        ("seeds 0-4 (development)", table["seed"] < 5),
-        ("seeds 5-9 (held out)", table["seed"].between(5, 9)),
-        ("seeds 12-16 (fresh)", table["seed"] >= 12),
-    ):
-        if group.any():
-            part = table[group]
+    for label, group in SEED_GROUPS.items():
+        part = table[table["seed"].isin(group)]
+        if len(part):
             print(
                 f"   coverage, {label}: {100 * part['covers'].mean():.1f} % of {len(part)} intervals"
             )

@@ -356,6 +356,22 @@ def id_setup_xml(name: str, t0: float, t1: float) -> str:
     )
 
 
+_EXPORTED = {
+    "trc": "{}.trc",
+    "grf": "{}_grf.mot",
+    "external_loads": "{}_external_loads.xml",
+    "model": "{}.osim",
+    "ik_setup": "{}_ik_setup.xml",
+    "id_setup": "{}_id_setup.xml",
+}
+
+
+def exported_files(out_dir: str | Path, name: str) -> dict[str, Path]:
+    """The paths :func:`export_opensim` writes for trial ``name`` in ``out_dir``, by key (the
+    argument :func:`run_opensim` takes)."""
+    return {key: Path(out_dir) / pattern.format(name) for key, pattern in _EXPORTED.items()}
+
+
 def export_opensim(trial: Trial, out_dir: str | Path) -> dict[str, Path]:
     """Write the files of the module docstring (each atomically) into ``out_dir``."""
     out = Path(out_dir)
@@ -363,14 +379,14 @@ def export_opensim(trial: Trial, out_dir: str | Path) -> dict[str, Path]:
     t0, t1 = float(trial.time_s[0]), float(trial.time_s[-1])
     n = trial.name
     texts = {
-        "trc": (f"{n}.trc", trc_text(trial)),
-        "grf": (f"{n}_grf.mot", mot_text(f"{n}_grf", grf_columns(trial))),
-        "external_loads": (f"{n}_external_loads.xml", external_loads_xml(n)),
-        "model": (f"{n}.osim", model_xml(trial)),
-        "ik_setup": (f"{n}_ik_setup.xml", ik_setup_xml(n, t0, t1)),
-        "id_setup": (f"{n}_id_setup.xml", id_setup_xml(n, t0, t1)),
+        "trc": trc_text(trial),
+        "grf": mot_text(f"{n}_grf", grf_columns(trial)),
+        "external_loads": external_loads_xml(n),
+        "model": model_xml(trial),
+        "ik_setup": ik_setup_xml(n, t0, t1),
+        "id_setup": id_setup_xml(n, t0, t1),
     }
-    return {key: write_text(out / file, text) for key, (file, text) in texts.items()}
+    return {key: write_text(path, texts[key]) for key, path in exported_files(out, n).items()}
 
 
 def run_opensim(files: dict[str, Path]) -> dict[str, Path]:

@@ -170,20 +170,14 @@ def test_a_failed_opensim_run_leaves_the_previous_results(processed, tmp_path):
     """OpenSim runs on a copy in a temporary folder: when a tool fails, the results of the
     last good run stay as they were and nothing is left behind."""
     from pipeline.errors import JumplabError
-    from pipeline.opensim_export import run_opensim
+    from pipeline.opensim_export import exported_files, run_opensim
 
     out = tmp_path / "osim"
     _opensim_id(processed, out)
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     stem = next(out.glob("*_id.sto")).name.removesuffix("_id.sto")
-    files = {
-        "trc": out / f"{stem}.trc",
-        "grf": out / f"{stem}_grf.mot",
-        "external_loads": out / f"{stem}_external_loads.xml",
-        "model": out / f"{stem}.osim",
-        "ik_setup": out / f"{stem}_ik_setup.xml",
-        "id_setup": out / f"{stem}_id_setup.xml",
-    }
+    files = exported_files(out, stem)
+    assert all(path.name in before for path in files.values())
     files["id_setup"].write_text("<OpenSimDocument><broken", "utf-8")  # IK runs, ID fails
     before[files["id_setup"].name] = files["id_setup"].read_bytes()
     with pytest.raises(JumplabError, match="inverse dynamics failed") as caught:
