@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from pipeline.model.controllers import CONTROLLERS, described
-from pipeline.synth.protocol import DEFAULT_TARGETS_M
+from pipeline.synth.protocol import DEFAULT_TARGETS_M, INSOLE_RATE_HZ
 
 
 def _int_list(value: str, option: str) -> list[int]:
@@ -122,7 +122,7 @@ def _targets(value: str, subjects: list[int]) -> tuple[float, ...]:
 )
 @click.option(
     "--insole-rate",
-    default=50.0,
+    default=INSOLE_RATE_HZ,
     show_default=True,
     type=click.FloatRange(10.0, 200.0),
     help="Insole sampling rate (Hz).",

@@ -23,16 +23,13 @@ docs/validation.md "Leg compression".
    at touchdown). Both are sub-sample times.
 3. Touchdown velocity from the flight time T: ``vy_td = -g T / 2`` (ballistic flight landing at
    the take-off height, as a vertical jump does).
-4. Descent: a cubic spline of F through (touchdown, 0) and the contact samples, integrated
-   exactly twice from (touchdown, vy_td). The lowest point (vy = 0) lies between two samples;
-   from the last descent sample it is reached by integrating ``m y'' = k(d) d - m g``, ``k(d)``
-   the straight line of F/d over the last three descent samples (d: the CoM drop), so that the
-   force peaks where the drop does, as a spring's does. A last descent sample closer than
-   ``LOWEST_GUARD_S`` to the lowest point is not extrapolated from (the one before it is): the
-   force law changes at the lowest point (docs/model.md §3), and a sample that close may
-   already hold some of the ascent's force.
-5. Ascent: a cubic spline through the samples after the lowest point (extrapolated back to it),
-   integrated from the lowest point, then anchored where the subject stands still again: from
+4. Contact: one cubic spline of F through (touchdown, 0) and the contact samples, integrated
+   exactly twice from (touchdown, vy_td). A person's force is smooth through the lowest point
+   of the CoM (and so is the virtual human's: its eccentric stiffness fades as the leg stops
+   lengthening, docs/model.md §3), so one spline serves descent and ascent alike. The lowest
+   point is where the integrated velocity turns upward, between two samples.
+5. Ascent: the samples after the lowest point are anchored where the subject stands still
+   again: from
    ``STILL_AFTER_S`` after the ascent velocity, past its peak, first falls below ``SLOW_MPS``, to
    the end of the series (the paper's subjects stood still 3-5 s after each jump), provided the
    force stays there within ``QUIET_BAND`` of S, as in the quiet standing of step 1 (after an
@@ -87,8 +84,6 @@ FLIGHT_TIME_SD_S = 0.43e-3
 TOUCHDOWN_SD_S = 0.25e-3
 """SDs (s) of the refined flight time and touchdown: the touchdown velocity's and the drop's
 error (step 5). Constants, not per-jump estimates (docs/validation.md "Leg compression")."""
-LOWEST_GUARD_S = 0.003
-"""A descent sample this close (s) before the lowest point is not extrapolated from (step 4)."""
 LANDING_SERIES_S = 1.2
 FUSION_S = (0.0, 0.6)
 """Interval after touchdown (s) over which the Kinect leg length is matched (touchdown_radius)."""
@@ -157,8 +152,8 @@ def _takeoff_time(t: np.ndarray, force: np.ndarray, k: int, partial_N: float) ->
     return float(np.clip(t[k] - force[k] / slope, t[k], end)) if slope < 0 else float(t[k])
 
 
-def _descent(t, force, i1, n, td, t_to, scale) -> _Spline:
-    """Descent spline through (td, 0) and samples i1..i1+n-1, from vy = -g T / 2 at td."""
+def _contact(t, force, i1, n, td, t_to, scale) -> _Spline:
+    """Contact spline through (td, 0) and samples i1..i1+n-1, from vy = -g T / 2 at td."""
     vy_td = -GRAVITY_MPS2 * (td - t_to) / 2
     ts = np.concatenate([[td], t[i1 : i1 + n]])
     return _Spline(ts, np.concatenate([[0.0], force[i1 : i1 + n]]), scale, td, vy_td, 0.0)
@@ -172,7 +167,7 @@ def _touchdown_time(t, force, i1, t_to, scale, n_spline, partial_N: float) -> fl
     n = TOUCHDOWN_SAMPLES
 
     def misfit(td: float) -> float:
-        drop = -_descent(t, force, i1, n_spline, td, t_to, scale).y(t[i1 : i1 + n])
+        drop = -_contact(t, force, i1, n_spline, td, t_to, scale).y(t[i1 : i1 + n])
         k = force[i1 : i1 + n] / drop
         design = np.column_stack([np.ones(n), drop])
         coef, *_ = np.linalg.lstsq(design, k, rcond=None)
@@ -259,39 +254,23 @@ def landing_from_force(
     n_spline = TOUCHDOWN_SAMPLES + 2
     td = _touchdown_time(t, force, i1, t_to, scale, n_spline, partial_N)
 
-    # descent: spline through the samples before the lowest point (found iteratively)
-    n_ecc = int(np.argmax(force[idx[: int(rate / 2)]])) + 2
-    for _ in range(4):
-        seg = _descent(t, force, i1, n_ecc, td, t_to, scale)
-        grid = np.linspace(td, t[idx[n_ecc]], 2000)
-        rising = np.flatnonzero(seg.vy(grid) > 0)
-        t_low = float(grid[rising[0]]) if rising.size else float(grid[-1])
-        n_new = max(int(np.sum(t[idx] < t_low)), 3)
-        if n_new == n_ecc:
-            break
-        n_ecc = n_new
-    t_low, y_low = _lowest(seg, t[idx[n_ecc - 1]], force[idx[n_ecc - 3 : n_ecc]], t[idx[:n_ecc]])
-    if t_low - t[idx[n_ecc - 1]] < LOWEST_GUARD_S and n_ecc > 4:
-        # the last descent sample may already hold some of the ascent's force: extrapolate
-        # to the lowest point from the sample before it
-        n_fit = n_ecc - 1
-        seg = _descent(t, force, i1, n_fit, td, t_to, scale)
-        t_low, y_low = _lowest(
-            seg, t[idx[n_fit - 1]], force[idx[n_fit - 3 : n_fit]], t[idx[:n_fit]]
-        )
-        n_ecc = max(int(np.sum(t[idx] < t_low)), 3)
+    contact = _contact(t, force, i1, n_after, td, t_to, scale)
+    t_low = _turning(contact, td, float(t[idx[-1]]))
+    if t_low is None:
+        return None
+    y_low = float(contact.y(t_low))
+    n_ecc = int(np.sum(t[idx] < t_low))
     ecc_t = t[idx[:n_ecc]]
     con_t = t[idx[n_ecc:]]
-    asc = _Spline(con_t, force[idx[n_ecc:]], scale, t_low, 0.0, y_low)
     errors = _Errors(noise_N, scale, rate, td - t_to, t_low - td)
-    vy_con, y_con = asc.vy(con_t), asc.y(con_t)
+    vy_con, y_con = contact.vy(con_t), contact.y(con_t)
     still = _still(con_t, vy_con, force[idx[n_ecc:]], scale)
     z = math.nan
     if still.any():
         z = float(np.mean(vy_con[still]))
         vy_con, y_con = errors.anchored(con_t - t_low, vy_con, y_con, con_t[still] - t_low, z)
-    vy = np.concatenate([seg.vy(ecc_t), vy_con])
-    y = np.concatenate([seg.y(ecc_t), y_con])
+    vy = np.concatenate([contact.vy(ecc_t), vy_con])
+    y = np.concatenate([contact.y(ecc_t), y_con])
     drop_sd = errors.drop_sd(t[idx] - td)
     return TimeSeries(
         t[idx] - td,
@@ -380,33 +359,17 @@ class _Errors:
         return vy - correction, y - drift[1:]
 
 
-def _lowest(seg: _Spline, t_last: float, last_force, ecc_t) -> tuple[float, float]:
-    """(time (s), CoM y (m)) of the lowest point after the last descent sample ``t_last``.
+def _turning(contact: _Spline, td: float, t_end: float) -> float | None:
+    """Time (s) at which the contact's integrated velocity first turns upward after ``td``
+    (the lowest point, step 4); None if it never does before ``t_end``."""
+    from scipy.optimize import brentq
 
-    Integrates ``y'' = g (k(d) d / S - 1)`` (d = -y, the drop) from the spline state at
-    ``t_last``, with ``k(d)`` the straight line through F/d of the last three descent samples
-    (module docstring, step 4); the spline's own zero of vy if the integration finds none.
-    """
-    drops = -seg.y(ecc_t[-3:])
-    line = np.polyfit(drops, np.asarray(last_force) / drops, 1)
-    g, s = GRAVITY_MPS2, seg.scale
-
-    def rhs(_t, state):
-        return [state[1], g * (np.polyval(line, -state[0]) * -state[0] / s - 1.0)]
-
-    def turning(_t, state):
-        return state[1]
-
-    turning.terminal, turning.direction = True, 1.0
-    start = [float(seg.y(t_last)), float(seg.vy(t_last))]
-    if start[1] >= 0:
-        return float(t_last), start[0]
-    from scipy.integrate import solve_ivp
-
-    sol = solve_ivp(rhs, (t_last, t_last + 0.1), start, events=turning, rtol=1e-10, atol=1e-12)
-    if sol.t_events[0].size:
-        return float(sol.t_events[0][0]), float(sol.y_events[0][0][0])
-    return float(t_last), start[0]
+    grid = np.linspace(td, t_end, int((t_end - td) * 2000) + 2)
+    rising = np.flatnonzero(contact.vy(grid) > 0)
+    if rising.size == 0 or rising[0] == 0:
+        return None
+    j = int(rising[0])
+    return float(brentq(lambda x: float(contact.vy(x)), grid[j - 1], grid[j], xtol=1e-10))
 
 
 def com_hip_offset(standing: TimeSeries) -> float:

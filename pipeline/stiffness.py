@@ -36,8 +36,10 @@ Sample selection
 A sample is used from ``skip_s`` (20 ms) after touchdown on (the impact: 1/k is most sensitive
 to the compression there), when the compression is at least ``min_compression_m`` (10 mm), the
 force is positive, it lies more than ``guard_s`` (4 ms) from the lowest point (the force
-changes law there, docs/model.md §3; a sample that close may be on either side), and it
-precedes "settled": the first sample after the peak ascent speed at which r' falls below
+changes law there, docs/model.md §3; a sample that close may be on either side), in descent
+while the leg shortens faster than ``eccentric_speed_mps`` (0.3 m/s: as the lengthening of
+the muscles stops, their eccentric force fades into the concentric one, as the virtual
+human's does, docs/model.md §3), and it precedes "settled": the first sample after the peak ascent speed at which r' falls below
 ``settle_speed_mps`` (0.05 m/s, the paper's settling threshold). Later samples sit near the
 equilibrium, where the double integration's drift matters most.
 
@@ -69,6 +71,7 @@ PHASES = ("eccentric", "concentric")
 MIN_COMPRESSION_M = 0.010
 SKIP_S = 0.020
 GUARD_S = 0.004
+ECCENTRIC_SPEED_MPS = 0.3
 SETTLE_SPEED_MPS = 0.05
 
 FIT_COLUMNS = [
@@ -110,6 +113,7 @@ def leg_stiffness_series(
     min_compression_m: float = MIN_COMPRESSION_M,
     skip_s: float = SKIP_S,
     guard_s: float = GUARD_S,
+    eccentric_speed_mps: float = ECCENTRIC_SPEED_MPS,
     settle_speed_mps: float = SETTLE_SPEED_MPS,
 ) -> pd.DataFrame:
     """Measured leg stiffness after touchdown of one vertical jump (docs/model.md §2, Fig. 3a).
@@ -122,9 +126,9 @@ def leg_stiffness_series(
     mass_kg
         Body mass (kg) converting the insole force to newtons (m g / standing force); None
         keeps the insoles' own scale (their gain error, a few %, stays in F).
-    min_compression_m, skip_s, guard_s, settle_speed_mps
+    min_compression_m, skip_s, guard_s, eccentric_speed_mps, settle_speed_mps
         Sample selection (module docstring): compression (m), time after touchdown (s),
-        distance from the lowest point (s), settling speed (m/s).
+        distance from the lowest point (s), least descent speed (m/s), settling speed (m/s).
 
     Returns
     -------
@@ -150,6 +154,7 @@ def leg_stiffness_series(
         (t >= skip_s)
         & (t < t_end)
         & (np.abs(t - t_low) > guard_s)
+        & ((t > t_low) | (vy < -eccentric_speed_mps))
         & (drop >= min_compression_m)
         & (force > 0)
         & np.isfinite(drop)
@@ -297,7 +302,8 @@ def fit_stiffness(
     seed
         Seed of the bootstrap generator.
     **selection
-        ``min_compression_m``, ``skip_s``, ``guard_s``, ``settle_speed_mps`` of
+        ``min_compression_m``, ``skip_s``, ``guard_s``, ``eccentric_speed_mps``,
+        ``settle_speed_mps`` of
         :func:`leg_stiffness_series`.
 
     Returns

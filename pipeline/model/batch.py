@@ -75,6 +75,7 @@ class _Constants(NamedTuple):
     damping_ratio: float
     descent_damping_ratio: float
     inv_damping_onset: float
+    fade_speed_mps: float
     heel_m: float
     toe_m: float
     collapse_r_m: float
@@ -141,9 +142,13 @@ def _accel(law_id, gains, C, t, x, y, vx, vy, vt, ascent, damping, r0):
     u = min(max(u_star, C.heel_m), C.toe_m)
     k1 = C.k1_con if ascent else C.k1_ecc
     k2 = C.k2_con if ascent else C.k2_ecc
+    k = _stiffness(r, k1, k2, C)
     if not ascent:  # descent damping builds up over the first DESCENT_DAMPING_ONSET_M
         damping = damping * min(max((r0 - r) * C.inv_damping_onset, 0.0), 1.0)
-    force = max(_stiffness(r, k1, k2, C) * (r0 - r) - damping * r_dot, 0.0)
+        if C.fade_speed_mps > 0.0:  # the eccentric law fades as r' -> 0
+            q = min(max(-r_dot / C.fade_speed_mps, 0.0), 1.0)
+            k += (1.0 - q * q * (3.0 - 2.0 * q)) * (_stiffness(r, C.k1_con, C.k2_con, C) - k)
+    force = max(k * (r0 - r) - damping * r_dot, 0.0)
     a_t = _belt_acc(law_id, t, LandingState(x, y, vx, vy, vt), force, u_star, gains)
     f_m = force / C.mass_kg
     inv_r2 = inv_r * inv_r
@@ -405,6 +410,7 @@ def _constants(params: ModelParams) -> _Constants:
         damping_ratio=params.damping_ratio,
         descent_damping_ratio=params.descent_damping_ratio,
         inv_damping_onset=1.0 / eq.DESCENT_DAMPING_ONSET_M,
+        fade_speed_mps=params.fade_speed_mps,
         heel_m=params.foot_heel_m,
         toe_m=params.foot_toe_m,
         collapse_r_m=params.collapse_radius_m,

@@ -100,6 +100,16 @@ def descent_damping_share(r_m, rest_length_m):
     return _clip((rest_length_m - r_m) / DESCENT_DAMPING_ONSET_M, 0.0, 1.0)
 
 
+def eccentric_share(r_dot_mps, fade_speed_mps):
+    """Share (0-1) of the eccentric stiffness in descent at leg speed r' (m/s), docs/model.md §3:
+    the smoothstep ``3 q² - 2 q³`` of ``q = clip(-r' / fade_speed_mps, 0, 1)``; 1 throughout
+    with ``fade_speed_mps = 0`` (the paper's switch at the lowest point)."""
+    if fade_speed_mps <= 0:
+        return np.ones_like(np.asarray(r_dot_mps, dtype=float))
+    q = _clip(-np.asarray(r_dot_mps, dtype=float) / fade_speed_mps, 0.0, 1.0)
+    return q * q * (3.0 - 2.0 * q)
+
+
 def ground_reaction_force(r_m, r_dot_mps, rest_length_m, stiffness_N_per_m, damping_Ns_per_m):
     """Radial GRF F_R = max(0, k (r0 - r) - D r') (N), docs/model.md §3 (D: the phase's)."""
     force = stiffness_N_per_m * (rest_length_m - r_m) - damping_Ns_per_m * r_dot_mps

@@ -84,6 +84,11 @@ class ModelParams:
         Descent damping D_d = 2 · descent_damping_ratio · sqrt(k_td m), k_td the eccentric
         stiffness at touchdown (docs/model.md §3: 0 in the paper's model; the virtual human
         uses it to respond to belt control, :func:`pipeline.synth.trial.landing_params`).
+    fade_speed_mps
+        In descent the eccentric stiffness fades into the concentric one as the leg's
+        shortening speed -r' falls below this (m/s, smoothstep), so that the force does not jump
+        at the lowest point (docs/model.md §3: 0, the paper's switch; the virtual human's
+        force-velocity response, :func:`pipeline.synth.trial.landing_params`).
     """
 
     mass_kg: float
@@ -105,6 +110,7 @@ class ModelParams:
     min_knee_angle_deg: float = 60.0
     damping_ratio: float = 1.0
     descent_damping_ratio: float = 0.0
+    fade_speed_mps: float = 0.0
 
     def __post_init__(self) -> None:
         for fld in fields(self):
@@ -117,7 +123,7 @@ class ModelParams:
         for name in _POSITIVE:
             if getattr(self, name) <= 0:
                 raise ValueError(f"ModelParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("k_j", "f", "k_f", "damping_ratio", "com_hip_offset_m"):
+        for name in ("k_j", "f", "k_f", "damping_ratio", "com_hip_offset_m", "fade_speed_mps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"ModelParams.{name} must be >= 0, got {getattr(self, name)!r}")
         if self.foot_heel_m > self.foot_toe_m:

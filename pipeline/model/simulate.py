@@ -104,6 +104,9 @@ class _Forces:
             damping = self.damping
         else:
             damping = self.descent_damping * float(eq.descent_damping_share(r, self.r0))
+            if self.p.fade_speed_mps > 0:  # the eccentric law fades as r' -> 0 (§3)
+                share = float(eq.eccentric_share(r_dot, self.p.fade_speed_mps))
+                k += (1.0 - share) * (eq.stiffness_at_radius(r, self.p, eq.ASCENT) - k)
         grf = float(eq.ground_reaction_force(r, r_dot, self.r0, k, damping))
         a_t = float(self.law(t, LandingState(x, yy, vx, vy, v_t), grf, u_star, self.gains))
         return grf, u, a_t, u_star

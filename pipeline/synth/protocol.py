@@ -37,6 +37,11 @@ import numpy as np
 from pipeline.constants import GRAVITY_MPS2
 from pipeline.synth.trial import JumpPlan
 
+INSOLE_RATE_HZ = 100.0
+"""The generated insoles' rate (Hz): Moticon OpenGo's highest, that of the public example
+recordings. At the paper's 50 Hz the force integration follows the smooth reversal of the force
+at the lowest point less well, and the concentric k2 suffers (trial D of
+docs/validation.md "Landing torques")."""
 COP_TAU_S = (0.03, 0.06)
 COP_GAIN_SD = 0.08
 COP_OFFSET_SD_M = 0.004

@@ -37,7 +37,7 @@ import numpy as np
 from pipeline.constants import GRAVITY_MPS2
 from pipeline.io.atomic import write_csv, write_text
 from pipeline.model.controllers import NO_CONTROL
-from pipeline.synth.protocol import DEFAULT_TARGETS_M
+from pipeline.synth.protocol import DEFAULT_TARGETS_M, INSOLE_RATE_HZ
 
 STUDY_DATE = "2026-05-04"
 DEFAULT_BELT_RESPONSE = 1.0
@@ -120,7 +120,7 @@ class GeneratedSession:
 
 
 def generate_session(
-    spec: SessionSpec, *, seed: int, insole_rate_hz: float = 50.0, subject=None
+    spec: SessionSpec, *, seed: int, insole_rate_hz: float = INSOLE_RATE_HZ, subject=None
 ) -> GeneratedSession:
     """Simulate one session (all streams and truth in memory; nothing written)."""
     from pipeline.synth.devices import draw_camera, draw_clocks, kinect_frames, treadmill_series
@@ -348,7 +348,7 @@ def write_study(
     seed: int = 0,
     kinect_gzip: bool = True,
     mcap: bool = True,
-    insole_rate_hz: float = 50.0,
+    insole_rate_hz: float = INSOLE_RATE_HZ,
     belt_response: float = DEFAULT_BELT_RESPONSE,
     targets_m: tuple[float, ...] = DEFAULT_TARGETS_M,
     progress=None,

@@ -45,6 +45,11 @@ DESCENT_DAMPING_PER_RESPONSE = 0.06
 """Under belt control the virtual human absorbs its landing with this descent damping ratio
 (times the belt response R): calibrated so that R = 1 lowers noise-free peak knee and ankle
 moments by about 8 % (docs/model.md §16, docs/validation.md "Landing torques")."""
+FADE_SPEED_MPS = 0.3
+"""The virtual human's eccentric stiffness fades into its concentric one as the leg's
+shortening slows below this speed (m/s; about the last 15 ms of the descent): a muscle's
+eccentric force enhancement vanishes as its lengthening stops, so the force does not jump at
+the lowest point (``ModelParams.fade_speed_mps``, docs/model.md §3)."""
 ONSET_DEFAULT_S = 0.45
 ONSET_RANGE_S = (0.25, 0.7)
 WALK_THRESHOLD_M = 0.15
@@ -115,10 +120,12 @@ def human_cop_law(params, tau_s: float, gain: float, offset_m: float):
 
 # -- the jump: countermovement, flight, landing ---------------------------------------------
 def landing_params(params, condition: str, belt_response: float):
-    """The virtual human's landing parameters under ``condition``: its own, or under belt
-    control a damped descent (``DESCENT_DAMPING_PER_RESPONSE`` x ``belt_response``)."""
+    """The virtual human's landing parameters under ``condition``: its own with the eccentric
+    fade (``FADE_SPEED_MPS``), under belt control also a damped descent
+    (``DESCENT_DAMPING_PER_RESPONSE`` x ``belt_response``)."""
     from dataclasses import replace
 
+    params = replace(params, fade_speed_mps=FADE_SPEED_MPS)
     if condition == NO_CONTROL or belt_response == 0:
         return params
     return replace(params, descent_damping_ratio=DESCENT_DAMPING_PER_RESPONSE * belt_response)

@@ -46,16 +46,24 @@ def _random_points(n, seed):
 
 
 @pytest.mark.parametrize(
-    ("controller", "descent_damping"),
-    [("none", 0.0), ("force", 0.0), ("buffer", 0.0), ("buffer", 0.045), ("none", 0.2)],
+    ("controller", "descent_damping", "fade"),
+    [
+        ("none", 0.0, 0.0),
+        ("force", 0.0, 0.0),
+        ("buffer", 0.0, 0.0),
+        ("buffer", 0.045, 0.0),
+        ("none", 0.2, 0.0),
+        ("buffer", 0.045, 0.3),
+    ],
 )
-def test_batch_agrees_with_reference(controller, descent_damping):
-    """Both engines integrate the same model, also with the descent damping of §3."""
+def test_batch_agrees_with_reference(controller, descent_damping, fade):
+    """Both engines integrate the same model, also with the descent damping and the eccentric
+    fade of §3 (the virtual human's)."""
     from dataclasses import replace
 
     from pipeline.model.batch import simulate_batch
 
-    params = replace(BASE, descent_damping_ratio=descent_damping)
+    params = replace(BASE, descent_damping_ratio=descent_damping, fade_speed_mps=fade)
     x0, vx0 = _random_points(100, RNG_SEED + len(controller))
     res = simulate_batch(params, controller, x0, vx0)
     # points whose verdict is the same 5 mm either side are "away from the boundary"
