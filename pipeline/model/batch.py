@@ -10,6 +10,9 @@ The same equations as :mod:`pipeline.model.equations`, written for speed:
 - The lowest point (descent → ascent, docs/model.md §3) is detected at the step where
   ``r' = (x vx + y vy) / r`` turns positive; the switch time is found by linear interpolation
   of r' within that step and the step is re-integrated in two parts, descent then ascent.
+- The virtual human's extensions of docs/model.md §3, the descent damping and the eccentric
+  fade, are written out inline (numba), as :func:`equations.descent_damping_share` and
+  :func:`equations.eccentric_share` have them.
 - Early stops and the verdict are those of the reference (:func:`equations.landing_outcome`).
 - Step: at most ``DEFAULT_DT_S`` = 4 ms (its agreement with the reference integrator:
   docs/validation.md "Batch engine"), shortened when needed so that ``w_max dt <= 0.2`` with
