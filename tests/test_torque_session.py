@@ -246,10 +246,7 @@ def test_the_default_cutoff_keeps_noise_free_peaks_within_5_percent():
     for column in ("peak_knee_extensor_Nm", "peak_ankle_plantarflexor_Nm"):
         big = truth[column] > 0.25 * truth[column].max()  # ratios of near-zero peaks mean nothing
         error = (filtered[column] / truth[column] - 1)[big]
-        assert abs(error.mean()) < 0.05, (column, error.round(3).tolist())
-        assert error.abs().max() < 0.10, (column, error.round(3).tolist())
-        if column == "peak_knee_extensor_Nm":  # smooth through the lowest point (model.md §3)
-            assert error.abs().max() < 0.05, error.round(3).tolist()
+        assert error.abs().max() < 0.05, (column, error.round(3).tolist())  # every landing
         # the old 6 Hz low-pass cut them by about a fifth
         assert (old[column] / truth[column] - 1)[big].mean() < -0.10
 

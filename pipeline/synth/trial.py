@@ -107,12 +107,15 @@ def human_cop_law(params, tau_s: float, gain: float, offset_m: float):
     """The virtual human's CoP law ``u(t, u*)`` for :func:`simulate_landing` (docs/model.md §1).
 
     ``u = clip(gain u* + offset, u_heel, u_max(t))`` with the range opening from heel to toe:
-    ``u_max(t) = u_heel + (u_toe - u_heel) min(1, t / tau)`` (heel strike, then foot flat).
+    ``u_max(t) = u_heel + (u_toe - u_heel) q (2 - q)``, ``q = min(1, t / tau)`` (heel strike,
+    then the foot settles flat: the opening slows to a stop at tau instead of stopping at once,
+    whose corner the ankle moment kept, docs/validation.md "Landing torques").
     """
     heel, toe = params.foot_heel_m, params.foot_toe_m
 
     def law(t: float, u_star: float) -> float:
-        u_max = heel + (toe - heel) * min(1.0, t / tau_s)
+        q = min(1.0, t / tau_s)
+        u_max = heel + (toe - heel) * q * (2.0 - q)
         return min(max(gain * u_star + offset_m, heel), u_max)
 
     return law
