@@ -8,6 +8,7 @@ from scipy.optimize import brentq
 
 from pipeline.constants import GRAVITY_MPS2
 from pipeline.model import equations as eq
+from pipeline.model.controllers import NO_CONTROL
 from pipeline.model.params import ModelParams
 from pipeline.model.simulate import simulate_landing
 
@@ -158,6 +159,24 @@ def test_buffer_belt_speeds_up_com_slows_and_both_converge():
     assert traj.com_abs_vx_mps[-1] < 0.5 - 0.02  # absolute CoM velocity decreased
     gap = np.abs(traj.com_abs_vx_mps - traj.belt_speed_mps)
     assert gap[-1] < BASE.settle_speed_mps and gap[-1] < 0.05 * gap[0]
+
+
+@pytest.mark.parametrize(("x0", "vx0"), [(-0.1, 1.0), (-0.15, 1.2), (-0.2, 1.5)])
+def test_buffer_belt_moves_the_cop_back_not_the_leg_force(x0, vx0):
+    """Why the belt changes the ankle moment with no human response (docs/model.md §16): over
+    the absorption phase of a forward landing the buffer belt changes F_R by under 0.5 %, but
+    it takes the velocity relative to the foot down by v_t, so the CoP law u* = x + x'/w0 puts
+    the CoP v_t/w0 further back (within 20 % while the CoP is inside the foot)."""
+    free = simulate_landing(BASE, x0, vx0, NO_CONTROL, horizon_s=0.3)
+    belt = simulate_landing(BASE, x0, vx0, "buffer", horizon_s=0.3)
+    phase = (free.t_s >= 0.02) & (free.t_s <= free.t_lowest_s)
+    assert np.abs(belt.grf_N - free.grf_N)[phase].max() < 0.005 * free.grf_N[phase].max()
+    inside = phase & (np.maximum(free.cop_m, belt.cop_m) < BASE.foot_toe_m - 1e-9)
+    inside &= np.minimum(free.cop_m, belt.cop_m) > BASE.foot_heel_m + 1e-9
+    assert inside.sum() >= 20
+    xcom_shift_m = -belt.belt_speed_mps / np.sqrt(GRAVITY_MPS2 / free.r_m)
+    ratio = (belt.cop_m - free.cop_m)[inside] / xcom_shift_m[inside]
+    assert np.all((ratio > 0.8) & (ratio < 1.2))
 
 
 def test_early_stops_are_unstable():
