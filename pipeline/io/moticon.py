@@ -154,6 +154,8 @@ def read_moticon(path: str | Path) -> TimeSeries:
     values = np.full((n, ncol), np.nan)
     labels: dict[int, list[tuple[int, str]]] = {k: [] for k in label_cols}
     nan = math.nan
+    # strict_float per field only when some row could fool float() (docs/formats.md)
+    number = float if all(r.isascii() and "_" not in r for r in rows) else strict_float
     for r, line in enumerate(rows):
         fields = line.split("\t")
         if len(fields) != ncol:
@@ -163,7 +165,7 @@ def read_moticon(path: str | Path) -> TimeSeries:
                 where=f"line {n_head + r + 1}",
             )
         try:
-            values[r, numeric] = [strict_float(fields[k]) if fields[k] else nan for k in numeric]
+            values[r, numeric] = [number(fields[k]) if fields[k] else nan for k in numeric]
         except ValueError:
             bad = next(k for k in numeric if fields[k] and not _is_float(fields[k]))
             hint = (
