@@ -154,7 +154,7 @@ def read_moticon(path: str | Path) -> TimeSeries:
     values = np.full((n, ncol), np.nan)
     labels: dict[int, list[tuple[int, str]]] = {k: [] for k in label_cols}
     nan = math.nan
-    # strict_float per field only when some row could fool float() (docs/formats.md)
+    # strict_float (refusing '3_7_5' and non-ASCII digits) only where a row could hold them
     number = float if all(r.isascii() and "_" not in r for r in rows) else strict_float
     for r, line in enumerate(rows):
         fields = line.split("\t")
