@@ -19,12 +19,13 @@ About 70 s per seed on one core.
 
 from __future__ import annotations
 
-import json
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from bench._generated import through_landings
 
 SEEDS = (0, 1)
 SUBJECTS = (1, 2, 3, 4)
@@ -54,19 +55,7 @@ def _hanavan_of_truth(gen):
 
 
 def _one_session(spec, seed: int, tmp: Path) -> tuple[dict, list[dict]]:
-    from pipeline.runner import run_session
-    from pipeline.session import load_session
-    from pipeline.synth.study import generate_session, write_session
-
-    gen = generate_session(spec, seed=seed)
-    sid = gen.subject.id
-    folder = write_session(tmp / sid / spec.name, gen, mcap=False)
-    (tmp / sid / "subject.json").write_text(json.dumps(gen.subject.manifest()), "utf-8")
-    result = run_session(
-        folder, tmp / "out", subject=load_session(folder).subject, until="landings"
-    )
-    if result.error:
-        raise RuntimeError(result.error)
+    gen, result = through_landings(spec, seed, tmp)
     landings = result.result("landings").landings
     k_minus_s = gen.clocks.kinect_minus_session_s
     tl = gen.timeline
@@ -81,6 +70,7 @@ def _one_session(spec, seed: int, tmp: Path) -> tuple[dict, list[dict]]:
         "standing_err_m": float(np.nanmedian(standing)) - truth_height,
         "standing_model_m": float(np.median(h_com[quiet, 1])) - truth_height,
     }
+    folder = result.result("ingest").session.root
     truth = pd.read_csv(folder / "truth" / "jumps.csv").sort_values("touchdown_kinect_s")
     table = landings.table.assign(window=range(len(landings.table))).sort_values("touchdown_s")
     pairs = pd.merge_asof(

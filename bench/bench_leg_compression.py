@@ -15,13 +15,14 @@ all landings (the unit is the landing; the table describes per-landing errors, n
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from bench._generated import through_landings
 
 SEEDS = tuple(range(10))
 SUBJECTS = (1, 2, 3, 4)
@@ -30,19 +31,9 @@ AFTER_LOWEST_S = {"50 ms": 0.05, "0.2 s": 0.2}
 
 
 def _session_errors(number: int, seed: int, tmp: Path) -> list[dict]:
-    from pipeline.runner import run_session
-    from pipeline.session import load_session
-    from pipeline.synth.study import generate_session, session_specs, write_session
+    from pipeline.synth.study import session_specs
 
-    spec = session_specs(number, N_JUMPS, 0, ["none"])[0]
-    gen = generate_session(spec, seed=seed)
-    folder = write_session(tmp / gen.subject.id / spec.name, gen, mcap=False)
-    (tmp / gen.subject.id / "subject.json").write_text(json.dumps(gen.subject.manifest()), "utf-8")
-    result = run_session(
-        folder, tmp / "out", subject=load_session(folder).subject, until="landings"
-    )
-    if result.error:
-        raise RuntimeError(result.error)
+    gen, result = through_landings(session_specs(number, N_JUMPS, 0, ["none"])[0], seed, tmp)
     clock = result.result("sync").clock
     timeline, table = gen.timeline, gen.jumps_table
     t, y = timeline.t_s, timeline.data["com_m"][:, 1]
@@ -67,9 +58,10 @@ def _session_errors(number: int, seed: int, tmp: Path) -> list[dict]:
             * (land.info["touchdown_vy_mps"] - np.interp(td, t, vy)),
             "lowest point (ms)": 1e3 * (land.info["lowest_s"] - lowest),
         }
+        y_td = np.interp(td, t, y)
         for label, after in AFTER_LOWEST_S.items():
             since = land.info["lowest_s"] + after  # s since the landing's (and the true) touchdown
-            true_drop = np.interp(td, t, y) - np.interp(td + since, t, y)
+            true_drop = y_td - np.interp(td + since, t, y)
             row[f"velocity {label} after the lowest point (mm/s)"] = 1e3 * (
                 np.interp(since, land.time, land["com_vy_mps"]) - np.interp(td + since, t, vy)
             )

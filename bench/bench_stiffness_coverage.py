@@ -17,12 +17,13 @@ free core (the session's generation and chain; the 200 resamples take about 8 s)
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from pathlib import Path
 
 import pandas as pd
+
+from bench._generated import through_landings
 
 SEED_GROUPS = {
     "seeds 0-4 (development)": range(0, 5),
@@ -36,21 +37,12 @@ N_BOOT = 200
 
 
 def _fit(number: int, seed: int, tmp: Path) -> list[dict]:
-    from pipeline.runner import run_session
-    from pipeline.session import load_session
     from pipeline.stiffness import fit_stiffness
     from pipeline.subject_params import segment_length
-    from pipeline.synth.study import generate_session, session_specs, write_session
+    from pipeline.synth.study import session_specs
 
-    spec = session_specs(number, N_JUMPS, 0, ["none"])[0]
-    gen = generate_session(spec, seed=seed)
-    subj = gen.subject
-    folder = write_session(tmp / subj.id / spec.name, gen, mcap=False)
-    (tmp / subj.id / "subject.json").write_text(json.dumps(subj.manifest()), "utf-8")
-    subject = load_session(folder).subject
-    result = run_session(folder, tmp / "out", subject=subject, until="landings")
-    if result.error:
-        raise RuntimeError(result.error)
+    gen, result = through_landings(session_specs(number, N_JUMPS, 0, ["none"])[0], seed, tmp)
+    subj, subject = gen.subject, result.result("ingest").session.subject
     windows = result.result("landings").landings.windows
     fit = fit_stiffness(
         windows, segment_length(subject), mass_kg=subject.mass_kg, n_boot=N_BOOT, seed=0

@@ -93,14 +93,14 @@ force-derived drop is not trusted (above what the 6 Hz Kinect misses at the lowe
 
 
 class _Spline:
-    """Cubic spline of the force (N) on sample times; velocity and drop from (t0, vy0, y0)."""
+    """Cubic spline of the force (N) on sample times; velocity and height from (t0, vy0, 0)."""
 
-    def __init__(self, t: np.ndarray, force: np.ndarray, scale: float, t0: float, vy0: float, y0):
+    def __init__(self, t: np.ndarray, force: np.ndarray, scale: float, t0: float, vy0: float):
         from scipy.interpolate import CubicSpline
 
         self.f = CubicSpline(t, force, extrapolate=True)
         self.i1, self.i2 = self.f.antiderivative(1), self.f.antiderivative(2)
-        self.scale, self.t0, self.vy0, self.y0 = scale, t0, vy0, y0
+        self.scale, self.t0, self.vy0 = scale, t0, vy0
 
     def vy(self, t):
         """Vertical CoM velocity (m/s): vy0 + ∫ a, a = g (F / S - 1)."""
@@ -108,10 +108,10 @@ class _Spline:
         return self.vy0 + g * (self.i1(t) - self.i1(self.t0)) / self.scale - g * (t - self.t0)
 
     def y(self, t):
-        """Vertical CoM position relative to touchdown (m), up positive."""
+        """Vertical CoM position relative to t0 (touchdown) (m), up positive."""
         g, dt = GRAVITY_MPS2, np.asarray(t) - self.t0
         area = self.i2(t) - self.i2(self.t0) - self.i1(self.t0) * dt
-        return self.y0 + self.vy0 * dt + g * area / self.scale - 0.5 * g * dt**2
+        return self.vy0 * dt + g * area / self.scale - 0.5 * g * dt**2
 
 
 def quiet_before(
@@ -156,7 +156,7 @@ def _contact(t, force, i1, n, td, t_to, scale) -> _Spline:
     """Contact spline through (td, 0) and samples i1..i1+n-1, from vy = -g T / 2 at td."""
     vy_td = -GRAVITY_MPS2 * (td - t_to) / 2
     ts = np.concatenate([[td], t[i1 : i1 + n]])
-    return _Spline(ts, np.concatenate([[0.0], force[i1 : i1 + n]]), scale, td, vy_td, 0.0)
+    return _Spline(ts, np.concatenate([[0.0], force[i1 : i1 + n]]), scale, td, vy_td)
 
 
 def _touchdown_time(t, force, i1, t_to, scale, n_spline, partial_N: float) -> float:
@@ -260,17 +260,16 @@ def landing_from_force(
         return None
     y_low = float(contact.y(t_low))
     n_ecc = int(np.sum(t[idx] < t_low))
-    ecc_t = t[idx[:n_ecc]]
     con_t = t[idx[n_ecc:]]
     errors = _Errors(noise_N, scale, rate, td - t_to, t_low - td)
-    vy_con, y_con = contact.vy(con_t), contact.y(con_t)
-    still = _still(con_t, vy_con, force[idx[n_ecc:]], scale)
+    vy, y = contact.vy(t[idx]), contact.y(t[idx])
+    still = _still(con_t, vy[n_ecc:], force[idx[n_ecc:]], scale)
     z = math.nan
-    if still.any():
-        z = float(np.mean(vy_con[still]))
-        vy_con, y_con = errors.anchored(con_t - t_low, vy_con, y_con, con_t[still] - t_low, z)
-    vy = np.concatenate([contact.vy(ecc_t), vy_con])
-    y = np.concatenate([contact.y(ecc_t), y_con])
+    if still.any():  # the ascent anchored where the subject stands still (step 5)
+        z = float(np.mean(vy[n_ecc:][still]))
+        vy[n_ecc:], y[n_ecc:] = errors.anchored(
+            con_t - t_low, vy[n_ecc:], y[n_ecc:], con_t[still] - t_low, z
+        )
     drop_sd = errors.drop_sd(t[idx] - td)
     return TimeSeries(
         t[idx] - td,
